@@ -1,0 +1,180 @@
+"""The ``lcil`` command line: ``lcil record``, ``lcil convert``, ``lcil bench record``.
+
+Heavy modules (MuJoCo, LeRobot, torch) are imported inside the sub-commands, so
+``lcil --help`` and input errors answer at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+from pathlib import Path
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")  # never reach for the Hub
+
+DEFAULT_OUT = Path("datasets/lcil/pick_place")
+DEFAULT_EPISODES = 200
+
+
+class UsageError(ValueError):
+    """Bad command-line input."""
+
+
+def _range(text: str, what: str) -> tuple[int, int]:
+    try:
+        parts = [int(p) for p in text.split("-")]
+    except ValueError:
+        raise UsageError(f"--{what} takes a number or a range such as 1-4; got {text!r}") from None
+    if len(parts) == 1:
+        return parts[0], parts[0]
+    if len(parts) == 2:
+        return parts[0], parts[1]
+    raise UsageError(f"--{what} takes a number or a range such as 1-4; got {text!r}")
+
+
+def _colors(text: str) -> tuple[str, ...]:
+    return tuple(c.strip().lower() for c in text.split(",") if c.strip())
+
+
+def _image_size(text: str) -> tuple[int, int]:
+    try:
+        h, w = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise UsageError(f"--image-size takes HEIGHTxWIDTH such as 240x320; got {text!r}") from None
+    return h, w
+
+
+def _add_scene_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("scene")
+    g.add_argument("--cups", default="1-4", help="cups per scene, a number or MIN-MAX (default 1-4)")
+    g.add_argument("--bins", default="1-3", help="bins per scene, a number or MIN-MAX (default 1-3)")
+    g.add_argument("--max-objects", type=int, default=6, help="most objects in one scene (default 6)")
+    g.add_argument("--cup-colors", default="red,green,blue,yellow", help="comma-separated cup colours")
+    g.add_argument("--bin-colors", default="red,green,blue,yellow", help="comma-separated bin colours")
+    g.add_argument("--image-size", default="240x320", help="top camera HEIGHTxWIDTH (up to 320x569, the thesis's)")
+    g.add_argument("--fps", type=int, default=10, help="control and frame rate (default 10)")
+
+
+def _settings(args):
+    from lcil.sampler import SceneConfig
+    from lcil.sim.scene import CameraConfig
+    from recorders.rollout import RecordSettings
+
+    min_cups, max_cups = _range(args.cups, "cups")
+    min_bins, max_bins = _range(args.bins, "bins")
+    scene = SceneConfig(
+        min_cups=min_cups,
+        max_cups=max_cups,
+        min_bins=min_bins,
+        max_bins=max_bins,
+        max_objects=args.max_objects,
+        cup_colors=_colors(args.cup_colors),
+        bin_colors=_colors(args.bin_colors),
+    )
+    h, w = _image_size(args.image_size)
+    if args.fps < 1 or 500 % args.fps:
+        raise UsageError(f"--fps must divide the 500 Hz physics rate (e.g. 5, 10, 20, 25, 50); got {args.fps}")
+    return RecordSettings(scene=scene, camera=CameraConfig(height=h, width=w), fps=args.fps)
+
+
+def _cmd_record(args) -> int:
+    from recorders.record import RecordRequest, record
+
+    settings = _settings(args)
+    request = RecordRequest(
+        out=Path(args.out),
+        episodes=args.episodes,
+        seed=args.seed,
+        workers=args.workers,
+        settings=settings,
+        repo_id=args.repo_id,
+        vcodec=args.vcodec,
+        progress=not args.quiet,
+        argv="lcil " + shlex.join(sys.argv[1:]),
+    )
+    summary = record(request)
+    failed = summary.failed_subtasks
+    attempted = summary.episodes + failed
+    rate = summary.episodes / attempted if attempted else 1.0
+    print(
+        f"recorded {summary.episodes} episodes ({summary.frames} frames) from {len(summary.scenes)} scenes "
+        f"(seeds {summary.first_seed}..{summary.last_seed}) into {request.out} in {summary.seconds:.0f} s"
+    )
+    print(f"expert sub-task success {rate:.4f}: {failed} failed and were not saved", end="")
+    print("" if not failed else " (" + ", ".join(f"{k}: {v}" for k, v in summary.failures.items()) + ")")
+    if summary.recovered:
+        print(f"recovered {summary.recovered} episodes logged by an interrupted run")
+    return 0
+
+
+def _cmd_convert(args) -> int:
+    from recorders.convert import convert
+
+    n = convert([Path(p) for p in args.logs], Path(args.out), repo_id=args.repo_id, vcodec=args.vcodec)
+    print(f"converted {n} episodes into {args.out}")
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from recorders.bench import bench_record
+
+    result = bench_record(
+        episodes=args.episodes, workers=args.workers, settings=_settings(args), json_out=args.json
+    )
+    print(result.markdown())
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="lcil", description="Language-conditioned imitation learning on LeRobot.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    rec = sub.add_parser("record", help="record expert demonstrations into a LeRobot dataset (+ MCAP logs)")
+    rec.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help=f"sub-task episodes to add (default {DEFAULT_EPISODES})")
+    rec.add_argument("--out", default=str(DEFAULT_OUT), help=f"dataset root (default {DEFAULT_OUT})")
+    rec.add_argument("--seed", type=int, default=None, help="first scene seed (default: after the last recorded)")
+    rec.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (default: one per core)")
+    rec.add_argument("--repo-id", default=None, help="LeRobot repo id (default: <parent>/<name> of --out)")
+    rec.add_argument("--vcodec", default="h264", help="video codec: h264 (default) or LeRobot's libsvtav1 (AV1)")
+    rec.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_scene_options(rec)
+    rec.set_defaults(func=_cmd_record)
+
+    conv = sub.add_parser("convert", help="convert MCAP command logs into a LeRobot dataset")
+    conv.add_argument("logs", nargs="+", help="MCAP files or folders of them")
+    conv.add_argument("--out", required=True, help="dataset root to create or extend")
+    conv.add_argument("--repo-id", default=None)
+    conv.add_argument("--vcodec", default="h264", help="video codec: h264 (default) or libsvtav1")
+    conv.set_defaults(func=_cmd_convert)
+
+    bench = sub.add_parser("bench", help="benchmarks")
+    bench_sub = bench.add_subparsers(dest="bench", required=True)
+    br = bench_sub.add_parser("record", help="sim-only limit vs full recording throughput")
+    br.add_argument("--episodes", type=int, default=100)
+    br.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    br.add_argument("--json", default=None, help="also write the result as JSON here")
+    _add_scene_options(br)
+    br.set_defaults(func=_cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from lcil.objects import SceneError
+    from recorders.layout import RecordError
+
+    try:
+        return args.func(args)
+    except (UsageError, SceneError, RecordError) as exc:
+        print(f"lcil {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"lcil {args.command}: interrupted; finished commands are logged and will be recovered", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

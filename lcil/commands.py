@@ -1,0 +1,160 @@
+"""High-level commands and their atomic pick / place sub-tasks, as plain data.
+
+The recorder draws a sorting or kitting command for each scene (thesis 4.1.2),
+only among those the scene can satisfy, and expands it into the sub-tasks the
+scripted expert performs. Sub-task wording follows the command: a command that
+names no colour ("put all the cups in the bin") gives colourless sub-tasks
+("pick up the cup"), whose target is any matching object.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lcil.objects import SceneSpec
+
+NUMBER_WORDS = ("zero", "one", "two", "three", "four", "five", "six")
+# Picks go to the matching cup nearest the gripper's home position: every pick starts
+# there, so this is "nearest to the gripper" and makes the order deterministic.
+HOME_XY = (0.20, 0.0)
+
+
+@dataclass(frozen=True)
+class ObjectPhrase:
+    """What a command says about some objects: type, optional colour, how many.
+
+    ``count`` is an int, or None for "all".
+    """
+
+    type: str
+    color: str | None = None
+    count: int | None = 1
+
+    def matches(self, scene: SceneSpec, index: int) -> bool:
+        o = scene.objects[index]
+        return o.type == self.type and (self.color is None or o.color == self.color)
+
+    def describe(self) -> str:
+        """The noun phrase: "the red cup", "all the cups", "two blue cups"."""
+        adjective = f"{self.color} " if self.color else ""
+        if self.count is None:
+            return f"all the {adjective}{self.type}s"
+        if self.count == 1:
+            return f"one {adjective}{self.type}"
+        return f"{NUMBER_WORDS[self.count]} {adjective}{self.type}s"
+
+    def singular(self) -> str:
+        adjective = f"{self.color} " if self.color else ""
+        return f"the {adjective}{self.type}"
+
+
+@dataclass(frozen=True)
+class SubTask:
+    """One atomic step: pick up a cup or place the held cup in a bin."""
+
+    action: str  # "pick" | "place"
+    phrase: ObjectPhrase  # the object as the instruction names it (count 1)
+    target: int  # index into the scene's objects that the expert acts on
+    matches: tuple[int, ...]  # every object the instruction could mean
+
+    @property
+    def text(self) -> str:
+        """Canonical instruction: "pick up the red cup" / "place it in the blue bin"."""
+        if self.action == "pick":
+            return f"pick up {self.phrase.singular()}"
+        return f"place it in {self.phrase.singular()}"
+
+
+@dataclass(frozen=True)
+class Command:
+    """A sorting or kitting command: cups to move and the bin to move them to."""
+
+    kind: str  # "sorting" | "kitting"
+    cups: tuple[ObjectPhrase, ...]
+    bin: ObjectPhrase
+
+    @property
+    def text(self) -> str:
+        objects = " and ".join(p.describe() for p in self.cups)
+        return f"put {objects} in {self.bin.singular()}"
+
+
+class UnsatisfiableCommand(ValueError):
+    """The scene does not hold the objects a command asks for."""
+
+
+def expand(command: Command, scene: SceneSpec) -> list[SubTask]:
+    """The command's pick / place pairs in the order it states them."""
+    bins = [i for i in scene.bins if command.bin.matches(scene, i)]
+    if len(bins) != 1:
+        raise UnsatisfiableCommand(
+            f"the command names {command.bin.singular()} but the scene has {len(bins)} matching bins"
+        )
+    remaining = set(scene.cups)
+    subtasks: list[SubTask] = []
+    place = ObjectPhrase("bin", command.bin.color)
+    for phrase in command.cups:
+        candidates = sorted(
+            (i for i in remaining if phrase.matches(scene, i)),
+            key=lambda i: (_distance_to_home(scene, i), i),
+        )
+        n = len(candidates) if phrase.count is None else phrase.count
+        if n == 0 or len(candidates) < n:
+            raise UnsatisfiableCommand(
+                f"the command asks for {phrase.describe()} but the scene has {len(candidates)} such cups"
+            )
+        pick = ObjectPhrase("cup", phrase.color)
+        for k, target in enumerate(candidates[:n]):
+            # Any cup still on the table that fits the words is a correct target.
+            still_there = tuple(sorted(candidates[k:]))
+            subtasks.append(SubTask("pick", pick, target, still_there))
+            subtasks.append(SubTask("place", place, bins[0], (bins[0],)))
+            remaining.discard(target)
+    return subtasks
+
+
+def _distance_to_home(scene: SceneSpec, i: int) -> float:
+    o = scene.objects[i]
+    return math.hypot(o.x - HOME_XY[0], o.y - HOME_XY[1])
+
+
+def satisfiable_commands(scene: SceneSpec, kind: str) -> list[Command]:
+    """Every sorting or kitting command of the thesis's templates that the scene allows.
+
+    Sorting: "put all the X cups in the Z bin"; kitting: "put n_X X cups (and n_Y Y cups)
+    in the Z bin". X, Y and Z are optional colours; "the bin" without a colour only
+    when there is one bin.
+    """
+    cup_colors = sorted({scene.objects[i].color for i in scene.cups})
+    count = {c: sum(scene.objects[i].color == c for i in scene.cups) for c in cup_colors}
+    bins = [ObjectPhrase("bin", scene.objects[i].color) for i in scene.bins]
+    if len(bins) == 1:
+        bins.append(ObjectPhrase("bin", None))
+    if kind == "sorting":
+        groups = [(ObjectPhrase("cup", c, None),) for c in cup_colors]
+        groups.append((ObjectPhrase("cup", None, None),))
+    elif kind == "kitting":
+        groups = [(ObjectPhrase("cup", None, n),) for n in range(1, len(scene.cups) + 1)]
+        for c in cup_colors:
+            groups += [(ObjectPhrase("cup", c, n),) for n in range(1, count[c] + 1)]
+        for a in cup_colors:
+            for b in cup_colors:
+                if a < b:
+                    groups += [
+                        (ObjectPhrase("cup", a, na), ObjectPhrase("cup", b, nb))
+                        for na in range(1, count[a] + 1)
+                        for nb in range(1, count[b] + 1)
+                    ]
+    else:
+        raise ValueError(f"unknown command kind {kind!r}; expected 'sorting' or 'kitting'")
+    return [Command(kind, g, b) for g in groups for b in bins]
+
+
+def draw_command(scene: SceneSpec, rng: np.random.Generator, kind: str | None = None) -> Command:
+    """A random satisfiable command for the scene; the kind is drawn too unless given."""
+    kind = kind or ("sorting", "kitting")[int(rng.integers(2))]
+    options = satisfiable_commands(scene, kind)
+    return options[int(rng.integers(len(options)))]

@@ -1,0 +1,189 @@
+"""The scripted expert: pick and place sub-tasks as readable waypoint tables.
+
+The expert has privileged access to the simulator (object poses, free bin slots).
+Each waypoint is a gripper pose (tcp position, closing-axis yaw) and gripper
+opening; segments between waypoints follow minimum-jerk profiles in Cartesian
+space, converted to joint targets by inverse kinematics at the control rate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lcil.objects import BIN_SLOT_OFFSET, CUP_RADIUS
+from lcil.sim.ik import IKError, gripper_down
+from lcil.sim.scene import HOME_TCP, HOME_YAW, TableTop
+
+# Heights of the tool centre point (between the pad centres), metres above the table.
+GRASP_Z = 0.042  # pads span 1.2-7.2 cm on a 6.5 cm cup; the palm clears its rim by 7 mm
+PLACE_Z = 0.047  # release 5 mm above the table
+APPROACH_Z = 0.14  # pad tips 11 cm up: above every cup rim and bin wall
+CARRY_Z = 0.17  # a held cup's bottom 13 cm up
+
+# Gripper openings between the pads, metres.
+OPEN = 0.08  # 1.5 cm clearance each side of a 5 cm cup
+RELEASE = 0.065  # just loose: a wider opening would hit cups in neighbouring slots
+CLOSED = 0.0  # the commanded closure; the pads stop on the cup at ~5 cm
+
+CRUISE_SPEED = 0.35  # m/s, mean tcp speed on long moves
+TURN_SPEED = 1.5  # rad/s, mean wrist speed
+MIN_MOVE_SECONDS = 0.6
+
+# Physical success checks.
+LIFT_CLEARANCE = 0.04  # a picked cup's bottom at least this high above the table
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """Where the gripper should be at the end of a segment.
+
+    ``seconds`` None: the segment lasts as long as the move needs at cruise speed.
+    """
+
+    xyz: tuple[float, float, float]
+    yaw: float
+    gripper: float
+    seconds: float | None = None
+
+
+@dataclass
+class Plan:
+    """Joint-space actions for one sub-task, one per control step."""
+
+    actions: np.ndarray  # (T, 8): 7 joint targets + gripper opening
+    waypoints: list[Waypoint]
+
+
+class ExpertError(RuntimeError):
+    """The expert cannot plan the sub-task (unreachable pose, no free slot)."""
+
+
+def natural_yaw(x: float, y: float) -> float:
+    """Closing axis across the arm's reach direction: the wrist's unrotated pose."""
+    return math.atan2(y, x) + math.pi / 2
+
+
+def closest_equivalent_yaw(yaw: float, reference: float) -> float:
+    """The gripper is symmetric under a half turn: pick yaw + k*pi nearest ``reference``."""
+    return yaw + math.pi * round((reference - yaw) / math.pi)
+
+
+def pick_waypoints(x: float, y: float) -> list[Waypoint]:
+    yaw = natural_yaw(x, y)
+    return [
+        Waypoint((x, y, APPROACH_Z), yaw, OPEN),  # over the cup, open
+        Waypoint((x, y, GRASP_Z), yaw, OPEN, seconds=1.0),  # descend around it
+        Waypoint((x, y, GRASP_Z), yaw, CLOSED, seconds=0.6),  # close on the wall
+        Waypoint((x, y, CARRY_Z), yaw, CLOSED, seconds=1.0),  # lift clear of everything
+    ]
+
+
+def place_waypoints(x: float, y: float, slot_yaw: float) -> list[Waypoint]:
+    yaw = closest_equivalent_yaw(slot_yaw, natural_yaw(x, y))
+    return [
+        Waypoint((x, y, CARRY_Z), yaw, CLOSED),  # carry over the free slot
+        Waypoint((x, y, PLACE_Z), yaw, CLOSED, seconds=1.0),  # lower into the bin
+        Waypoint((x, y, PLACE_Z), yaw, RELEASE, seconds=0.4),  # let go
+        Waypoint((x, y, APPROACH_Z), yaw, RELEASE, seconds=0.6),  # back out of the bin
+        Waypoint(tuple(HOME_TCP), HOME_YAW, OPEN),  # home: out of the camera's way
+    ]
+
+
+class ScriptedExpert:
+    """Plans sub-tasks on a :class:`TableTop` from the simulator's ground truth."""
+
+    def __init__(self, sim: TableTop):
+        self.sim = sim
+
+    def plan_pick(self, cup: int) -> Plan:
+        pos = self.sim.object_state(cup).position
+        return self._plan(pick_waypoints(float(pos[0]), float(pos[1])))
+
+    def plan_place(self, bin_index: int) -> Plan:
+        slot = self.free_slot(bin_index)
+        b = self.sim.scene.objects[bin_index]
+        x, y = b.bin_slot_xy(slot)
+        # Close along the diagonal through the bin centre: both pads then face open
+        # space (the bin's middle and its corner), never a neighbouring slot's cup.
+        slot_yaw = math.atan2(y - b.y, x - b.x)
+        return self._plan(place_waypoints(x, y, slot_yaw))
+
+    def free_slot(self, bin_index: int) -> int:
+        """The free slot of the bin nearest the robot's base."""
+        b = self.sim.scene.objects[bin_index]
+        cups = [self.sim.object_state(i).position for i in self.sim.scene.cups]
+        free = []
+        for slot in range(4):
+            x, y = b.bin_slot_xy(slot)
+            if all(math.hypot(c[0] - x, c[1] - y) > BIN_SLOT_OFFSET - 0.2 * CUP_RADIUS or c[2] > 0.02 for c in cups):
+                free.append((math.hypot(x, y), slot))
+        if not free:
+            raise ExpertError(f"the {b.label} has no free slot")
+        return min(free)[1]
+
+    def _plan(self, waypoints: list[Waypoint]) -> Plan:
+        sim = self.sim
+        fps = sim.fps
+        q = sim.state()[:7].astype(float)
+        pos = sim.tcp_position()
+        yaw = self._current_yaw()
+        grip = float(sim.command[7])
+        actions = []
+        for wp in waypoints:
+            target = np.array(wp.xyz)
+            # Waypoint yaws stay within a quarter turn of the natural wrist pose, so J7
+            # never winds up over a long command.
+            wp_yaw = wp.yaw
+            seconds = wp.seconds
+            if seconds is None:
+                seconds = max(
+                    MIN_MOVE_SECONDS,
+                    np.linalg.norm(target - pos) / CRUISE_SPEED,
+                    abs(wp_yaw - yaw) / TURN_SPEED,
+                )
+            steps = max(1, int(round(seconds * fps)))
+            for k in range(1, steps + 1):
+                s = _min_jerk(k / steps)
+                p = pos + s * (target - pos)
+                y = yaw + s * (wp_yaw - yaw)
+                g = grip + s * (wp.gripper - grip)
+                try:
+                    q = sim.ik.solve(p, gripper_down(y), q)
+                except IKError as exc:
+                    raise ExpertError(f"unreachable gripper pose {np.round(p, 3)}: {exc}") from exc
+                actions.append(np.concatenate([q, [g]]))
+            pos, yaw, grip = target, wp_yaw, wp.gripper
+        return Plan(np.asarray(actions, dtype=np.float32), waypoints)
+
+    def _current_yaw(self) -> float:
+        _, rot = self.sim.ik.forward(self.sim.state()[:7].astype(float))
+        closing_axis = rot[:, 1]
+        return math.atan2(closing_axis[1], closing_axis[0])
+
+    # -- physical success checks: None on success, else the reason ----------------
+
+    def pick_failure(self, cup: int) -> str | None:
+        """The cup must be held between both pads, clear of the table."""
+        c = self.sim.object_state(cup)
+        if c.position[2] < LIFT_CLEARANCE:
+            return f"pick: the {c.spec.label} was not lifted (bottom {c.position[2]:.3f} m above the table)"
+        if len(self.sim.cup_touches_pads(cup)) != 2:
+            return f"pick: the {c.spec.label} is not held between both pads"
+        return None
+
+    def place_failure(self, cup: int, bin_index: int) -> str | None:
+        """The cup must stand inside the bin, released."""
+        c = self.sim.object_state(cup)
+        b = self.sim.scene.objects[bin_index]
+        if self.sim.cup_touches_pads(cup):
+            return f"place: the {c.spec.label} is still in the gripper"
+        if not self.sim.cup_in_bin(cup, bin_index):
+            return f"place: the {c.spec.label} is not standing inside the {b.label} (at {np.round(c.position, 3)})"
+        return None
+
+
+def _min_jerk(s: float) -> float:
+    return s * s * s * (10 - 15 * s + 6 * s * s)

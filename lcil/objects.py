@@ -1,0 +1,161 @@
+"""Scene objects as plain data: types, colours, class ids, sizes and scene descriptions.
+
+Nothing here imports MuJoCo, so the parser, the policy and the dataset code can use
+the same vocabulary cheaply. Lengths are metres, angles radians.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+# RGB in [0, 1]. Hues are spread around the colour wheel (red 0, orange 30, yellow 55,
+# green 130, blue 225, purple 280 degrees) so colour segmentation can tell them apart
+# under the scene's flat lighting.
+COLORS: dict[str, tuple[float, float, float]] = {
+    "red": (0.85, 0.10, 0.10),
+    "orange": (0.95, 0.50, 0.08),
+    "yellow": (0.92, 0.82, 0.10),
+    "green": (0.12, 0.65, 0.22),
+    "blue": (0.12, 0.28, 0.85),
+    "purple": (0.55, 0.20, 0.75),
+}
+COLOR_NAMES: tuple[str, ...] = tuple(COLORS)
+OBJECT_TYPES: tuple[str, ...] = ("cup", "bin")
+
+DEFAULT_CUP_COLORS: tuple[str, ...] = ("red", "green", "blue", "yellow")
+DEFAULT_BIN_COLORS: tuple[str, ...] = ("red", "green", "blue", "yellow")
+
+# Cup: a thin bottom disc and a 12-sided wall of boxes. The wall starts above the
+# disc so only the disc touches the table (walls touching it multiply contacts and
+# cut simulation speed ~5x).
+CUP_RADIUS = 0.025
+CUP_HEIGHT = 0.065
+CUP_WALL_SEGMENTS = 12
+CUP_WALL_THICKNESS = 0.004
+CUP_BOTTOM_THICKNESS = 0.004
+
+# Bin: four walls around a 2 x 2 grid of cup-sized slots, so placed cups stand side
+# by side instead of stacking. The floor is the table itself (a cup standing on a
+# plane gets several contacts; on a thin box it would get one and wobble).
+BIN_INNER_HALF = 0.075
+BIN_WALL_THICKNESS = 0.006
+BIN_WALL_HEIGHT = 0.04
+BIN_OUTER_HALF = BIN_INNER_HALF + BIN_WALL_THICKNESS
+BIN_SLOT_OFFSET = BIN_INNER_HALF / 2  # slot centres at (+-o, +-o) in the bin frame
+BIN_CAPACITY = 4
+
+# Reachable table region for object footprints (robot base at the origin, facing +x).
+WORKSPACE_X = (0.30, 0.68)
+WORKSPACE_Y = (-0.36, 0.36)
+
+
+class SceneError(ValueError):
+    """A scene description or scene request that cannot be built."""
+
+
+def check_color(color: str, allowed: tuple[str, ...] = COLOR_NAMES) -> str:
+    """Return ``color`` if it is a known colour, else raise a SceneError naming it."""
+    if color not in allowed:
+        raise SceneError(f"unknown colour {color!r}; known colours: {', '.join(allowed)}")
+    return color
+
+
+def class_id(obj_type: str, color: str | None) -> int:
+    """The object class id written in object tables: 1 + type * n_colours + colour.
+
+    0 marks an empty slot. Red cup = 1, ..., purple cup = 6, red bin = 7, ...
+    """
+    if obj_type not in OBJECT_TYPES:
+        raise SceneError(f"unknown object type {obj_type!r}; known types: {', '.join(OBJECT_TYPES)}")
+    check_color(color)
+    return 1 + OBJECT_TYPES.index(obj_type) * len(COLOR_NAMES) + COLOR_NAMES.index(color)
+
+
+def decode_class(cid: int) -> tuple[str, str] | None:
+    """Inverse of :func:`class_id`; None for the empty class 0."""
+    cid = int(round(cid))
+    if cid == 0:
+        return None
+    if not 1 <= cid <= len(OBJECT_TYPES) * len(COLOR_NAMES):
+        raise SceneError(f"class id {cid} is out of range")
+    t, c = divmod(cid - 1, len(COLOR_NAMES))
+    return OBJECT_TYPES[t], COLOR_NAMES[c]
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One object on the table: its type, colour and planar pose (x, y, yaw)."""
+
+    type: str
+    color: str
+    x: float
+    y: float
+    yaw: float = 0.0
+
+    def __post_init__(self) -> None:
+        class_id(self.type, self.color)  # validates type and colour
+
+    @property
+    def class_id(self) -> int:
+        return class_id(self.type, self.color)
+
+    @property
+    def label(self) -> str:
+        return f"{self.color} {self.type}"
+
+    def bin_slot_xy(self, slot: int) -> tuple[float, float]:
+        """World xy of slot 0..3 of this bin (2 x 2 grid in the bin's frame)."""
+        if self.type != "bin":
+            raise SceneError(f"{self.label} has no slots")
+        sx = BIN_SLOT_OFFSET * (1 if slot in (0, 1) else -1)
+        sy = BIN_SLOT_OFFSET * (1 if slot in (0, 2) else -1)
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return self.x + c * sx - s * sy, self.y + s * sx + c * sy
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """A complete table-top scene: what to build and where, plus where it came from."""
+
+    objects: tuple[ObjectSpec, ...]
+    seed: int | None = None
+    split: str = "train"
+    extra: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    @property
+    def cups(self) -> list[int]:
+        return [i for i, o in enumerate(self.objects) if o.type == "cup"]
+
+    @property
+    def bins(self) -> list[int]:
+        return [i for i, o in enumerate(self.objects) if o.type == "bin"]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "seed": self.seed,
+            "split": self.split,
+            "objects": [asdict(o) for o in self.objects],
+        }
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict())
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SceneSpec:
+        try:
+            objects = tuple(
+                ObjectSpec(
+                    type=o["type"],
+                    color=o["color"],
+                    x=float(o["x"]),
+                    y=float(o["y"]),
+                    yaw=float(o.get("yaw", 0.0)),
+                )
+                for o in data["objects"]
+            )
+        except (KeyError, TypeError) as exc:
+            raise SceneError(f"malformed scene description: missing or invalid {exc}") from exc
+        return cls(objects=objects, seed=data.get("seed"), split=data.get("split", "train"))

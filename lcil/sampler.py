@@ -1,0 +1,187 @@
+"""Seeded random table-top scenes (thesis section 4.1.2), as plain data.
+
+1-4 cups, 1-3 bins of distinct colours, at most six objects, random poses with
+enough free space around every object for the open gripper to reach it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from lcil.objects import (
+    BIN_CAPACITY,
+    BIN_OUTER_HALF,
+    COLOR_NAMES,
+    CUP_RADIUS,
+    DEFAULT_BIN_COLORS,
+    DEFAULT_CUP_COLORS,
+    WORKSPACE_X,
+    WORKSPACE_Y,
+    ObjectSpec,
+    SceneError,
+    SceneSpec,
+    check_color,
+)
+
+# Free space the open gripper needs: its pads reach 5.2 cm from a cup's axis.
+MIN_CUP_CUP_DISTANCE = 0.09  # centre to centre
+MIN_CUP_BIN_CLEARANCE = 0.06  # cup centre to the bin's outer wall
+MIN_BIN_BIN_GAP = 0.03  # wall to wall
+
+MAX_CUPS = 4  # every cup must fit one bin's 2 x 2 slots (kitting puts all in one bin)
+MAX_BINS = 3
+MAX_OBJECTS = 6
+
+# Independent random streams per split: "train" scene 5 and "eval" scene 5 differ,
+# so evaluation scenes never repeat a training scene, whatever seeds are chosen.
+SPLITS = {"train": 0, "eval": 1}
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """What the sampler may put on the table."""
+
+    min_cups: int = 1
+    max_cups: int = MAX_CUPS
+    min_bins: int = 1
+    max_bins: int = MAX_BINS
+    max_objects: int = MAX_OBJECTS
+    cup_colors: tuple[str, ...] = DEFAULT_CUP_COLORS
+    bin_colors: tuple[str, ...] = DEFAULT_BIN_COLORS
+
+    def __post_init__(self) -> None:
+        for c in (*self.cup_colors, *self.bin_colors):
+            check_color(c, COLOR_NAMES)
+        if not self.cup_colors:
+            raise SceneError("no cup colours given")
+        if not self.bin_colors:
+            raise SceneError("no bin colours given")
+        if len(set(self.bin_colors)) != len(self.bin_colors) or len(set(self.cup_colors)) != len(
+            self.cup_colors
+        ):
+            raise SceneError("colour lists must not repeat a colour")
+        if not 1 <= self.min_cups <= self.max_cups <= MAX_CUPS:
+            raise SceneError(
+                f"cups must satisfy 1 <= min <= max <= {MAX_CUPS} (a bin holds {BIN_CAPACITY}); "
+                f"got {self.min_cups}-{self.max_cups}"
+            )
+        if not 1 <= self.min_bins <= self.max_bins <= MAX_BINS:
+            raise SceneError(
+                f"bins must satisfy 1 <= min <= max <= {MAX_BINS}; got {self.min_bins}-{self.max_bins}"
+            )
+        if self.max_bins > len(self.bin_colors):
+            raise SceneError(
+                f"{self.max_bins} bins need as many distinct bin colours; got {len(self.bin_colors)}: "
+                f"{', '.join(self.bin_colors)}"
+            )
+        if not 2 <= self.max_objects <= MAX_OBJECTS:
+            raise SceneError(f"max_objects must be in 2..{MAX_OBJECTS}; got {self.max_objects}")
+        if self.min_cups + self.min_bins > self.max_objects:
+            raise SceneError(
+                f"{self.min_cups} cups + {self.min_bins} bins exceed the limit of "
+                f"{self.max_objects} objects"
+            )
+
+    def counts(self) -> list[tuple[int, int]]:
+        """All (cups, bins) pairs the config allows."""
+        return [
+            (c, b)
+            for c in range(self.min_cups, self.max_cups + 1)
+            for b in range(self.min_bins, self.max_bins + 1)
+            if c + b <= self.max_objects
+        ]
+
+
+def scene_rng(seed: int, split: str = "train") -> np.random.Generator:
+    """The random stream that defines scene ``seed`` of ``split``."""
+    if split not in SPLITS:
+        raise SceneError(f"unknown split {split!r}; known: {', '.join(SPLITS)}")
+    if seed < 0:
+        raise SceneError(f"scene seeds are non-negative integers; got {seed}")
+    return np.random.default_rng(np.random.SeedSequence([int(seed), SPLITS[split]]))
+
+
+def sample_scene(seed: int, config: SceneConfig | None = None, split: str = "train") -> SceneSpec:
+    """Draw scene ``seed``: object counts, colours and non-colliding poses."""
+    config = config or SceneConfig()
+    rng = scene_rng(seed, split)
+    counts = config.counts()
+    n_cups, n_bins = counts[rng.integers(len(counts))]
+    bin_colors = [config.bin_colors[i] for i in rng.permutation(len(config.bin_colors))[:n_bins]]
+    cup_colors = [config.cup_colors[i] for i in rng.integers(len(config.cup_colors), size=n_cups)]
+
+    for _ in range(200):  # layouts; a failed layout restarts from an empty table
+        bins: list[ObjectSpec] = []
+        cups: list[ObjectSpec] = []
+        if _place_all(rng, bin_colors, bins, _sample_bin) and _place_all(
+            rng, cup_colors, cups, lambda r, c: _sample_cup(r, c, bins, cups)
+        ):
+            return SceneSpec(objects=tuple(cups + bins), seed=seed, split=split)
+    raise SceneError(f"could not lay out {n_cups} cups and {n_bins} bins without collisions")
+
+
+def _place_all(rng, colors, placed, sample_one) -> bool:
+    for color in colors:
+        for _ in range(100):
+            obj = sample_one(rng, color)
+            if obj is not None and (obj.type == "cup" or _bin_fits(obj, placed)):
+                placed.append(obj)
+                break
+        else:
+            return False
+    return True
+
+
+def _sample_bin(rng, color) -> ObjectSpec | None:
+    yaw = float(rng.uniform(0.0, math.pi / 2))  # a square bin repeats every 90 degrees
+    reach = BIN_OUTER_HALF * (abs(math.cos(yaw)) + abs(math.sin(yaw)))  # half extent of its footprint
+    x = float(rng.uniform(WORKSPACE_X[0] + reach, WORKSPACE_X[1] - reach))
+    y = float(rng.uniform(WORKSPACE_Y[0] + reach, WORKSPACE_Y[1] - reach))
+    return ObjectSpec("bin", color, x, y, yaw)
+
+
+def _sample_cup(rng, color, bins, cups) -> ObjectSpec | None:
+    x = float(rng.uniform(WORKSPACE_X[0] + CUP_RADIUS, WORKSPACE_X[1] - CUP_RADIUS))
+    y = float(rng.uniform(WORKSPACE_Y[0] + CUP_RADIUS, WORKSPACE_Y[1] - CUP_RADIUS))
+    yaw = float(rng.uniform(-math.pi, math.pi))
+    if any(math.hypot(x - c.x, y - c.y) < MIN_CUP_CUP_DISTANCE for c in cups):
+        return None
+    if any(point_to_bin_distance(x, y, b) < MIN_CUP_BIN_CLEARANCE for b in bins):
+        return None
+    return ObjectSpec("cup", color, x, y, yaw)
+
+
+def point_to_bin_distance(x: float, y: float, b: ObjectSpec) -> float:
+    """Distance from (x, y) to bin ``b``'s outer footprint (0 inside it)."""
+    c, s = math.cos(b.yaw), math.sin(b.yaw)
+    lx, ly = c * (x - b.x) + s * (y - b.y), -s * (x - b.x) + c * (y - b.y)
+    dx, dy = max(abs(lx) - BIN_OUTER_HALF, 0.0), max(abs(ly) - BIN_OUTER_HALF, 0.0)
+    return math.hypot(dx, dy)
+
+
+def _bin_corners(b: ObjectSpec) -> list[tuple[float, float]]:
+    c, s = math.cos(b.yaw), math.sin(b.yaw)
+    h = BIN_OUTER_HALF
+    return [(b.x + c * lx - s * ly, b.y + s * lx + c * ly) for lx, ly in ((h, h), (-h, h), (-h, -h), (h, -h))]
+
+
+def _bin_fits(new: ObjectSpec, bins: list[ObjectSpec]) -> bool:
+    """Separating-axis test: the largest gap along any square's edge normal is a lower
+    bound on the wall-to-wall distance. Plain floats: this runs thousands of times
+    for crowded tables, where numpy's per-call overhead dominated."""
+    a = _bin_corners(new)
+    for other in bins:
+        b = _bin_corners(other)
+        gap = -math.inf
+        for yaw in (new.yaw, other.yaw):
+            c, s = math.cos(yaw), math.sin(yaw)
+            for ax, ay in ((c, s), (-s, c)):
+                pa = [x * ax + y * ay for x, y in a]
+                pb = [x * ax + y * ay for x, y in b]
+                gap = max(gap, min(pb) - max(pa), min(pa) - max(pb))
+        if gap < MIN_BIN_BIN_GAP:
+            return False
+    return True

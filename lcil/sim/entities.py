@@ -1,0 +1,138 @@
+"""dm_control composer entities: the table arena, the arm, cups and bins.
+
+The arena and the arm are MJCF files beside this module; cups and bins are
+generated here because their geometry follows the sizes in :mod:`lcil.objects`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+from dm_control import composer, mjcf
+
+from lcil.objects import (
+    BIN_INNER_HALF,
+    BIN_OUTER_HALF,
+    BIN_WALL_HEIGHT,
+    BIN_WALL_THICKNESS,
+    COLORS,
+    CUP_BOTTOM_THICKNESS,
+    CUP_HEIGHT,
+    CUP_RADIUS,
+    CUP_WALL_SEGMENTS,
+    CUP_WALL_THICKNESS,
+)
+
+_HERE = os.path.dirname(__file__)
+ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
+GRIPPER_MAX_OPENING = 0.10  # metres between the pads (each finger travels 0.05)
+
+
+def _rgba(color: str, alpha: float = 1.0) -> tuple[float, float, float, float]:
+    return (*COLORS[color], alpha)
+
+
+class TableArena(composer.Arena):
+    """The table, lights, global physics settings and the top-down camera."""
+
+    def _build(self, name: str | None = None) -> None:
+        super()._build(name=name, xml_path=os.path.join(_HERE, "arena.xml"))
+        self.top_camera = self._mjcf_root.find("camera", "top")
+
+
+class Arm(composer.Entity):
+    """The 7-DoF arm and its parallel gripper (see arm.xml)."""
+
+    def _build(self) -> None:
+        self._mjcf_root = mjcf.from_path(os.path.join(_HERE, "arm.xml"))
+        self.joints = [self._mjcf_root.find("joint", n) for n in ARM_JOINTS]
+        self.actuators = [self._mjcf_root.find("actuator", n) for n in ARM_JOINTS]
+        self.gripper_actuator = self._mjcf_root.find("actuator", "gripper")
+        self.finger_joints = [self._mjcf_root.find("joint", n) for n in ("finger_left", "finger_right")]
+        self.pads = [self._mjcf_root.find("geom", n) for n in ("pad_left", "pad_right")]
+        self.tcp = self._mjcf_root.find("site", "tcp")
+        self.hand = self._mjcf_root.find("body", "hand")
+
+    @property
+    def mjcf_model(self):
+        return self._mjcf_root
+
+
+class Cup(composer.Entity):
+    """An open cup: a bottom disc and a ring of wall boxes that start above the disc."""
+
+    def _build(self, color: str, name: str = "cup") -> None:
+        self._mjcf_root = mjcf.RootElement(model=name)
+        self._mjcf_root.compiler.angle = "radian"
+        body = self._mjcf_root.worldbody
+        rgba = _rgba(color)
+        half_bottom = CUP_BOTTOM_THICKNESS / 2
+        body.add(
+            "geom",
+            name="bottom",
+            type="cylinder",
+            size=[CUP_RADIUS, half_bottom],
+            pos=[0, 0, half_bottom],
+            rgba=rgba,
+            density=800,
+        )
+        # Wall boxes overlap slightly at the seams so the ring has no gaps.
+        wall_z0 = CUP_BOTTOM_THICKNESS + 0.001
+        half_h = (CUP_HEIGHT - wall_z0) / 2
+        r_mid = CUP_RADIUS - CUP_WALL_THICKNESS / 2
+        half_w = r_mid * math.tan(math.pi / CUP_WALL_SEGMENTS) * 1.08
+        for k in range(CUP_WALL_SEGMENTS):
+            a = 2 * math.pi * k / CUP_WALL_SEGMENTS
+            body.add(
+                "geom",
+                name=f"wall{k}",
+                type="box",
+                size=[CUP_WALL_THICKNESS / 2, half_w, half_h],
+                pos=[r_mid * math.cos(a), r_mid * math.sin(a), wall_z0 + half_h],
+                euler=[0, 0, a],
+                rgba=rgba,
+                density=800,
+            )
+
+    @property
+    def mjcf_model(self):
+        return self._mjcf_root
+
+
+class Bin(composer.Entity):
+    """An open square bin, fixed to the table: four walls, the table is its floor."""
+
+    def _build(self, color: str, name: str = "bin") -> None:
+        self._mjcf_root = mjcf.RootElement(model=name)
+        self._mjcf_root.compiler.angle = "radian"
+        body = self._mjcf_root.worldbody
+        rgba = _rgba(color)
+        half_t = BIN_WALL_THICKNESS / 2
+        half_h = BIN_WALL_HEIGHT / 2
+        centre = BIN_INNER_HALF + half_t
+        for k, (x, y, sx, sy) in enumerate(
+            [
+                (centre, 0, half_t, BIN_OUTER_HALF),
+                (-centre, 0, half_t, BIN_OUTER_HALF),
+                (0, centre, BIN_INNER_HALF, half_t),
+                (0, -centre, BIN_INNER_HALF, half_t),
+            ]
+        ):
+            body.add("geom", name=f"wall{k}", type="box", size=[sx, sy, half_h], pos=[x, y, half_h], rgba=rgba)
+        # Visual floor a shade darker than the walls; no collision (cups stand on the table).
+        floor_rgba = tuple(0.8 * v for v in rgba[:3]) + (1.0,)
+        body.add(
+            "geom",
+            name="floor",
+            type="box",
+            size=[BIN_INNER_HALF, BIN_INNER_HALF, 0.0005],
+            pos=[0, 0, 0.0005],
+            rgba=floor_rgba,
+            contype=0,
+            conaffinity=0,
+        )
+
+    @property
+    def mjcf_model(self):
+        return self._mjcf_root

@@ -1,0 +1,253 @@
+"""The simulated table-top: builds a scene description into MuJoCo and runs it.
+
+A :class:`TableTop` owns one compiled scene (arena + arm + the scene's cups and
+bins), steps it at the control rate with the joint command ramped across physics
+substeps, renders the top-down camera and reports ground truth per object.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from dm_control import mjcf
+
+from lcil.objects import (
+    BIN_INNER_HALF,
+    BIN_OUTER_HALF,
+    BIN_WALL_HEIGHT,
+    CUP_HEIGHT,
+    CUP_RADIUS,
+    ObjectSpec,
+    SceneError,
+    SceneSpec,
+)
+from lcil.sim.entities import GRIPPER_MAX_OPENING, Arm, Bin, Cup, TableArena
+from lcil.sim.ik import ArmIK, gripper_down
+from lcil.sim.render import OffscreenRenderer
+
+__all__ = ["CameraConfig", "ObjectState", "TableTop", "HOME_TCP", "HOME_YAW"]
+
+# Rest posture: elbow up, wrist bent so the hand points down. IK pulls towards it.
+REST_POSTURE = np.array([0.0, 0.2, 0.0, 1.9, 0.0, 1.04, 0.0])
+# Home: hand high above the robot's base, outside the camera's view of the workspace.
+HOME_TCP = np.array([0.20, 0.0, 0.42])
+HOME_YAW = math.pi / 2
+SETTLE_SECONDS = 0.3
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """Top-down camera image size (rows x columns)."""
+
+    height: int = 240
+    width: int = 320
+
+    def __post_init__(self) -> None:
+        if not (16 <= self.height <= 640 and 16 <= self.width <= 640):
+            raise SceneError(f"camera size must be within 16..640 pixels per side; got {self.height}x{self.width}")
+
+
+@dataclass(frozen=True)
+class ObjectState:
+    """Ground truth for one object at one instant."""
+
+    spec: ObjectSpec
+    position: np.ndarray  # (3,) body origin: bottom centre of a cup or a bin
+    xmat: np.ndarray  # (3, 3)
+    bbox: np.ndarray  # (4,) x1, y1, x2, y2 in [0, 1] image coordinates (x right, y down)
+
+
+class TableTop:
+    """One compiled scene, ready to step and render."""
+
+    def __init__(self, scene: SceneSpec, camera: CameraConfig | None = None, fps: int = 10):
+        self.scene = scene
+        self.camera = camera or CameraConfig()
+        self.fps = fps
+        self.arena = TableArena()
+        self.arm = Arm()
+        self.arena.attach(self.arm)
+        self._cup_entities: dict[int, Cup] = {}
+        self._bin_entities: dict[int, Bin] = {}
+        for i, obj in enumerate(scene.objects):
+            if obj.type == "cup":
+                entity = Cup(obj.color, name=f"cup{i}")
+                frame = self.arena.add_free_entity(entity)
+                self._cup_entities[i] = entity
+            else:
+                entity = Bin(obj.color, name=f"bin{i}")
+                frame = self.arena.attach(entity)
+                self._bin_entities[i] = entity
+            frame.pos = [obj.x, obj.y, 0.0]
+            frame.quat = [math.cos(obj.yaw / 2), 0.0, 0.0, math.sin(obj.yaw / 2)]
+
+        self.physics = mjcf.Physics.from_mjcf_model(self.arena.mjcf_model)
+        self.model: mujoco.MjModel = self.physics.model.ptr
+        self.data: mujoco.MjData = self.physics.data.ptr
+        self.control_dt = 1.0 / fps
+        self.substeps = int(round(self.control_dt / self.model.opt.timestep))
+        if abs(self.substeps * self.model.opt.timestep - self.control_dt) > 1e-9:
+            raise ValueError(f"fps {fps} is not a whole number of {self.model.opt.timestep} s physics steps")
+
+        bind = self.physics.bind
+        self._arm_qpos = np.array(bind(self.arm.joints).qposadr).ravel()
+        self._finger_qpos = np.array(bind(self.arm.finger_joints).qposadr).ravel()
+        self._arm_act = np.array(bind(self.arm.actuators).element_id).ravel()
+        self._grip_act = int(bind(self.arm.gripper_actuator).element_id)
+        self._tcp_site = int(bind(self.arm.tcp).element_id)
+        self._pad_geoms = set(np.array(bind(self.arm.pads).element_id).ravel().tolist())
+        self._cam_id = int(bind(self.arena.top_camera).element_id)
+        self._body_ids = {
+            i: self._root_body_id(e) for i, e in {**self._cup_entities, **self._bin_entities}.items()
+        }
+        self._cup_geoms = {
+            i: set(np.array(bind(e.mjcf_model.find_all("geom")).element_id).ravel().tolist())
+            for i, e in self._cup_entities.items()
+        }
+        arm_joint_names = [j.full_identifier for j in self.arm.joints]
+        self.ik = ArmIK(self.model, self.arm.tcp.full_identifier, arm_joint_names, REST_POSTURE)
+        self.home_q = self.ik.solve(HOME_TCP, gripper_down(HOME_YAW), REST_POSTURE)
+        self._renderer: OffscreenRenderer | None = None
+        self.reset()
+
+    def _root_body_id(self, entity) -> int:
+        # The attachment frame is the entity's root body in the compiled model.
+        frame = mjcf.get_attachment_frame(entity.mjcf_model)
+        return int(self.physics.bind(frame).element_id)
+
+    # -- episode control -------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Arm at home with the gripper open, objects at their scene poses, settled."""
+        self.physics.reset()
+        self.data.qpos[self._arm_qpos] = self.home_q
+        self.data.qpos[self._finger_qpos] = GRIPPER_MAX_OPENING / 2 * 0.85
+        self.data.ctrl[self._arm_act] = self.home_q
+        self.data.ctrl[self._grip_act] = GRIPPER_MAX_OPENING / 2 * 0.85
+        mujoco.mj_forward(self.model, self.data)
+        for _ in range(int(SETTLE_SECONDS / self.model.opt.timestep)):
+            mujoco.mj_step(self.model, self.data)
+
+    @property
+    def command(self) -> np.ndarray:
+        """The current actuator targets as an action: 7 joint angles + gripper opening."""
+        return np.concatenate([self.data.ctrl[self._arm_act], [2 * self.data.ctrl[self._grip_act]]]).astype(
+            np.float32
+        )
+
+    def state(self) -> np.ndarray:
+        """Robot state: 7 joint angles (rad) + gripper opening between the pads (m)."""
+        q = self.data.qpos[self._arm_qpos]
+        opening = self.data.qpos[self._finger_qpos].sum()
+        return np.concatenate([q, [opening]]).astype(np.float32)
+
+    def step(self, action: np.ndarray) -> None:
+        """Move the actuator targets to ``action`` over one control period.
+
+        The targets ramp linearly across the physics substeps: jumping them at once
+        kicks the arm and shakes the grasp.
+        """
+        action = np.asarray(action, dtype=float)
+        if action.shape != (8,):
+            raise ValueError(f"action must have shape (8,): 7 joint targets + gripper opening; got {action.shape}")
+        start = self.command.astype(float)
+        target = action.copy()
+        target[:7] = np.clip(target[:7], self.ik.lower, self.ik.upper)
+        target[7] = np.clip(target[7], 0.0, GRIPPER_MAX_OPENING)
+        for k in range(1, self.substeps + 1):
+            u = start + (target - start) * (k / self.substeps)
+            self.data.ctrl[self._arm_act] = u[:7]
+            self.data.ctrl[self._grip_act] = u[7] / 2
+            mujoco.mj_step(self.model, self.data)
+
+    def settle(self, seconds: float) -> None:
+        """Hold the current command for ``seconds``."""
+        for _ in range(int(round(seconds / self.model.opt.timestep))):
+            mujoco.mj_step(self.model, self.data)
+
+    # -- sensing ---------------------------------------------------------------------
+
+    def render(self) -> np.ndarray:
+        """The top-down RGB image, (height, width, 3) uint8."""
+        if self._renderer is None:
+            self._renderer = OffscreenRenderer(self.model, self.camera.height, self.camera.width)
+        return self._renderer.render(self.data, self._cam_id)
+
+    def tcp_position(self) -> np.ndarray:
+        return self.data.site_xpos[self._tcp_site].copy()
+
+    def object_state(self, index: int) -> ObjectState:
+        spec = self.scene.objects[index]
+        body = self._body_ids[index]
+        pos = self.data.xpos[body].copy()
+        xmat = self.data.xmat[body].reshape(3, 3).copy()
+        return ObjectState(spec, pos, xmat, self.project_bbox(spec.type, pos, xmat))
+
+    def objects(self) -> list[ObjectState]:
+        return [self.object_state(i) for i in range(len(self.scene.objects))]
+
+    def cup_touches_pads(self, index: int) -> set[int]:
+        """Ids of the gripper pads currently in contact with cup ``index``."""
+        cup = self._cup_geoms[index]
+        touching = set()
+        for c in self.data.contact[: self.data.ncon]:
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if g1 in cup and g2 in self._pad_geoms:
+                touching.add(g2)
+            elif g2 in cup and g1 in self._pad_geoms:
+                touching.add(g1)
+        return touching
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """World points (N, 3) -> image coordinates (N, 2) as (column, row) pixels."""
+        cam_pos = self.data.cam_xpos[self._cam_id]
+        cam_rot = self.data.cam_xmat[self._cam_id].reshape(3, 3)
+        local = (points - cam_pos) @ cam_rot  # camera frame; it looks along -z
+        f = 0.5 * self.camera.height / math.tan(math.radians(self.model.cam_fovy[self._cam_id]) / 2)
+        depth = -local[:, 2]
+        col = 0.5 * self.camera.width + f * local[:, 0] / depth
+        row = 0.5 * self.camera.height - f * local[:, 1] / depth
+        return np.stack([col, row], axis=1)
+
+    def project_bbox(self, obj_type: str, pos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
+        """Tight box around the object's projected outline, normalised to [0, 1]."""
+        points = _outline(obj_type) @ xmat.T + pos
+        pix = self.project(points)
+        size = np.array([self.camera.width, self.camera.height], dtype=float)
+        lo = np.clip(pix.min(axis=0) / size, 0.0, 1.0)
+        hi = np.clip(pix.max(axis=0) / size, 0.0, 1.0)
+        return np.array([lo[0], lo[1], hi[0], hi[1]])
+
+    # -- object queries used by the expert and the success checks ---------------------
+
+    def cup_in_bin(self, cup: int, bin_index: int) -> bool:
+        """The cup stands upright on the table, inside the bin's walls."""
+        c = self.object_state(cup)
+        b = self.scene.objects[bin_index]
+        dx, dy = c.position[0] - b.x, c.position[1] - b.y
+        cos, sin = math.cos(b.yaw), math.sin(b.yaw)
+        lx, ly = cos * dx + sin * dy, -sin * dx + cos * dy
+        inside = max(abs(lx), abs(ly)) < BIN_INNER_HALF - 0.5 * CUP_RADIUS
+        upright = c.xmat[2, 2] > math.cos(math.radians(15))
+        resting = c.position[2] < 0.01
+        return bool(inside and upright and resting)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def _outline(obj_type: str) -> np.ndarray:
+    """Points on an object's outer surface in its body frame, for bounding boxes."""
+    if obj_type == "cup":
+        a = np.linspace(0, 2 * math.pi, 24, endpoint=False)
+        ring = np.stack([CUP_RADIUS * np.cos(a), CUP_RADIUS * np.sin(a)], axis=1)
+        return np.concatenate(
+            [np.column_stack([ring, np.zeros(len(a))]), np.column_stack([ring, np.full(len(a), CUP_HEIGHT)])]
+        )
+    h = BIN_OUTER_HALF
+    return np.array([[sx * h, sy * h, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, BIN_WALL_HEIGHT)])

@@ -1,0 +1,132 @@
+"""``lcil bench record``: how close recording gets to the simulator's own limit.
+
+Both measurements run the same scene seeds with the same number of worker
+processes. The sim-only limit does physics, inverse kinematics and rendering
+and throws the frames away; full recording also writes the MCAP logs, encodes
+the video, writes the LeRobot shards and merges them.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import platform
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from recorders.record import RecordRequest, partition, plan_scenes, record
+from recorders.rollout import RecordSettings
+
+BENCH_FIRST_SEED = 1_000_000  # away from the default dataset's seeds; any seeds would do
+
+
+@dataclass
+class RecordBenchmark:
+    episodes: int
+    frames: int
+    workers: int
+    image: str
+    sim_seconds: float
+    record_seconds: float
+    machine: str
+
+    @property
+    def sim_episodes_per_s(self) -> float:
+        return self.episodes / self.sim_seconds
+
+    @property
+    def record_episodes_per_s(self) -> float:
+        return self.episodes / self.record_seconds
+
+    @property
+    def ratio(self) -> float:
+        return self.sim_seconds / self.record_seconds
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d.update(
+            sim_episodes_per_s=self.sim_episodes_per_s,
+            sim_frames_per_s=self.frames / self.sim_seconds,
+            record_episodes_per_s=self.record_episodes_per_s,
+            record_frames_per_s=self.frames / self.record_seconds,
+            ratio=self.ratio,
+        )
+        return d
+
+    def markdown(self) -> str:
+        d = self.as_dict()
+        return "\n".join(
+            [
+                f"| mode | episodes/s | frames/s | seconds ({self.episodes} episodes, {self.frames} frames, "
+                f"{self.workers} workers, {self.image}) |",
+                "|---|---|---|---|",
+                f"| sim only (physics + IK + render) | {d['sim_episodes_per_s']:.2f} | {d['sim_frames_per_s']:.0f} | {self.sim_seconds:.1f} |",
+                f"| full recording (+ MCAP, video, LeRobot, merge) | {d['record_episodes_per_s']:.2f} | "
+                f"{d['record_frames_per_s']:.0f} | {self.record_seconds:.1f} |",
+                f"| ratio | {self.ratio:.2f} | | |",
+            ]
+        )
+
+
+def _simulate_block(args) -> tuple[int, int]:
+    block, settings = args
+    from recorders.rollout import record_command
+
+    episodes = frames = 0
+    for plan in block:
+        rec = record_command(plan.seed, settings, max_subtasks=plan.cap)
+        good = rec.successful()
+        episodes += len(good)
+        frames += sum(e.length for e in good)
+    return episodes, frames
+
+
+def bench_record(
+    episodes: int = 100, workers: int = 2, settings: RecordSettings | None = None, json_out: str | None = None
+) -> RecordBenchmark:
+    settings = settings or RecordSettings()
+    plans = plan_scenes(BENCH_FIRST_SEED, episodes, settings)
+    blocks = partition(plans, workers)
+
+    t0 = time.perf_counter()
+    if len(blocks) == 1:
+        results = [_simulate_block((blocks[0], settings))]
+    else:
+        with mp.get_context("spawn").Pool(len(blocks)) as pool:
+            results = pool.map(_simulate_block, [(b, settings) for b in blocks])
+    sim_seconds = time.perf_counter() - t0
+    sim_episodes = sum(r[0] for r in results)
+    frames = sum(r[1] for r in results)
+
+    with tempfile.TemporaryDirectory(prefix="lcil-bench-") as tmp:
+        t0 = time.perf_counter()
+        summary = record(
+            RecordRequest(
+                out=Path(tmp) / "bench" / "record",
+                episodes=episodes,
+                seed=BENCH_FIRST_SEED,
+                workers=workers,
+                settings=settings,
+                progress=False,
+            )
+        )
+        record_seconds = time.perf_counter() - t0
+    if summary.episodes != sim_episodes:
+        # Both runs simulate the same seeds; they can differ only if the expert failed
+        # somewhere and recording topped up with extra scenes.
+        print(f"note: sim-only run kept {sim_episodes} episodes, recording {summary.episodes}")
+    result = RecordBenchmark(
+        episodes=summary.episodes,
+        frames=frames,
+        workers=len(blocks),
+        image=f"{settings.camera.height}x{settings.camera.width}",
+        sim_seconds=sim_seconds,
+        record_seconds=record_seconds,
+        machine=f"{platform.machine()}, {os.cpu_count()} cores, {platform.processor() or platform.system()}",
+    )
+    if json_out:
+        Path(json_out).write_text(json.dumps(result.as_dict(), indent=2))
+    return result

@@ -1,0 +1,108 @@
+"""The dataset card: README.md inside the dataset root, naming every feature."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+
+import pyarrow.parquet as pq
+
+from recorders.lerobot_sink import FEATURE_DOCS
+
+_STANDARD_DOCS = {
+    "timestamp": "Seconds since the start of the episode.",
+    "frame_index": "Frame number within the episode.",
+    "episode_index": "Episode number: one sub-task demonstration per episode.",
+    "index": "Frame number within the dataset.",
+    "task_index": "Row of meta/tasks.parquet holding this frame's instruction (`task`).",
+}
+
+
+def write_card(root: Path, repo_id: str, context: dict) -> Path:
+    """Write ``root/README.md`` from the dataset's metadata and data."""
+    root = Path(root)
+    info = json.loads((root / "meta" / "info.json").read_text())
+    commands, kinds, actions = Counter(), Counter(), Counter()
+    for path in sorted((root / "data").glob("chunk-*/file-*.parquet")):
+        t = pq.read_table(path, columns=["episode_index", "lcil.command", "lcil.canonical_task", "lcil.scene_seed"])
+        seen = {}
+        for ep, cmd, task, seed in zip(*(t.column(c).to_pylist() for c in t.column_names)):
+            if ep not in seen:
+                seen[ep] = True
+                commands[(seed, cmd)] += 1
+                actions[task.split()[0]] += 1
+    for (_, cmd), _n in commands.items():
+        kinds["sorting" if cmd.startswith("put all") else "kitting"] += 1
+
+    lines = [
+        "---",
+        "license: apache-2.0",
+        "task_categories:",
+        "- robotics",
+        "tags:",
+        "- LeRobot",
+        "- lcil",
+        "- language-conditioned",
+        "- pick-and-place",
+        "configs:",
+        "- config_name: default",
+        "  data_files: data/*/*.parquet",
+        "---",
+        "",
+        f"# {repo_id}",
+        "",
+        "Scripted pick-and-place demonstrations in a simulated table-top scene (MuJoCo / dm_control): a "
+        "7-DoF arm with a parallel gripper moves coloured cups into coloured bins. Each scene gets one "
+        "sorting or kitting command (\"put all the red cups in the blue bin\", \"put two cups in the green "
+        "bin\"), expanded into pick and place sub-tasks; **each episode is one sub-task**, and its frames' "
+        "`task` is the sub-task instruction. Recorded with lcil (`lcil record`); "
+        "every command also has an MCAP log in the sibling folder `" + context.get("name", root.name) + ".mcap/`.",
+        "",
+        "## Contents",
+        "",
+        f"- episodes (sub-tasks): {info['total_episodes']} ({actions.get('pick', 0)} pick, "
+        f"{actions.get('place', 0)} place)",
+        f"- frames: {info['total_frames']} at {info['fps']} fps",
+        f"- commands (scenes): {len(commands)} ({kinds.get('sorting', 0)} sorting, {kinds.get('kitting', 0)} kitting)",
+        f"- robot: `{info.get('robot_type')}`; LeRobot format {info.get('codebase_version')}",
+        "",
+        "Load it offline with stock LeRobot:",
+        "",
+        "```python",
+        "from lerobot.datasets.lerobot_dataset import LeRobotDataset",
+        f'ds = LeRobotDataset("{repo_id}", root="{context.get("root_hint", root)}")',
+        "```",
+        "",
+        "A whole command is the run of episodes with the same `lcil.scene_seed`, ordered by "
+        "`lcil.subtask_index`; a command shorter than its `lcil.subtask_count` was cut (at the requested "
+        "episode count) or stopped at a failed sub-task, which is never saved.",
+        "",
+        "## Features",
+        "",
+        "| key | dtype | shape | meaning |",
+        "|---|---|---|---|",
+    ]
+    for key, ft in info["features"].items():
+        doc = FEATURE_DOCS.get(key) or _STANDARD_DOCS.get(key, "")
+        if key == "task_index":
+            doc = _STANDARD_DOCS[key]
+        lines.append(f"| `{key}` | {ft['dtype']} | {tuple(ft['shape'])} | {doc} |")
+    lines += [
+        "| `task` | string | (1,) | The sub-task instruction (from `meta/tasks.parquet`). |",
+        "",
+        "Joint and gripper names are in `meta/info.json` (`names`). Units: radians, metres, seconds.",
+        "",
+    ]
+    runs = context.get("runs", [])
+    if runs:
+        lines += ["## Recording runs", "", "| when | command line | episodes | failed sub-tasks | seconds |", "|---|---|---|---|---|"]
+        for r in runs:
+            lines.append(
+                f"| {r.get('finished', '')} | `{r.get('argv', '')}` | {r.get('episodes', '')} | "
+                f"{r.get('failed_subtasks', 0)} | {r.get('seconds', '')} |"
+            )
+        lines.append("")
+    path = root / "README.md"
+    path.write_text("\n".join(lines))
+    return path

@@ -1,0 +1,106 @@
+"""``lcil convert``: re-package MCAP command logs as a LeRobot dataset.
+
+The logs hold every frame losslessly, so a converted dataset has the same
+content as the one recorded directly (the same code writes both).
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+from recorders.layout import DatasetLayout, RecordError
+from recorders.mcap_log import LogError, read_log
+
+
+def _image_size(record, settings: dict) -> tuple[int, int]:
+    for e in record.episodes:
+        if e.images.ndim == 4 and e.images.shape[1]:
+            return int(e.images.shape[1]), int(e.images.shape[2])
+    cam = settings.get("camera", {})
+    return int(cam.get("height", 240)), int(cam.get("width", 320))
+
+
+def convert_logs(paths: list[Path], shard_root: Path, vcodec: str = "h264", repo_id: str = "lcil/shard") -> int:
+    """Write the successful episodes of ``paths`` (in seed order) to a new dataset."""
+    from recorders.lerobot_sink import LeRobotSink
+
+    records = []
+    for p in paths:
+        record, settings = read_log(p)
+        records.append((record.seed, record, settings))
+    records.sort(key=lambda r: r[0])
+    if not records:
+        raise RecordError("no logs to convert")
+    seeds = [r[0] for r in records]
+    if len(set(seeds)) != len(seeds):
+        raise RecordError(f"more than one log for scene seed(s) {sorted({s for s in seeds if seeds.count(s) > 1})}")
+    _, first, first_settings = records[0]
+    size = _image_size(first, first_settings)
+    for seed, record, settings in records:
+        if record.fps != first.fps or _image_size(record, settings) != size:
+            raise RecordError(
+                f"log of scene {seed} was recorded at {record.fps} fps, {_image_size(record, settings)} pixels; "
+                f"scene {first.seed} at {first.fps} fps, {size}: one dataset holds one setting"
+            )
+    if shard_root.exists():
+        shutil.rmtree(shard_root)
+    shard_root.parent.mkdir(parents=True, exist_ok=True)
+    sink = LeRobotSink(shard_root, repo_id, first.fps, size[0], size[1], vcodec)
+    for _, record, _ in records:
+        sink.add(record)
+    sink.finalize()
+    return sink.episodes
+
+
+def convert(logs: list[Path], out: Path, repo_id: str | None = None, vcodec: str = "h264") -> int:
+    """Convert logs (files or folders of ``*.mcap``) into the dataset at ``out``.
+
+    An existing dataset is extended; a seed it already holds is an error.
+    """
+    from recorders.merge import check_compatible, dataset_seeds, merge_and_swap
+
+    paths: list[Path] = []
+    for item in logs:
+        item = Path(item)
+        if item.is_dir():
+            paths += sorted(item.glob("*.mcap"))
+        elif item.is_file():
+            paths.append(item)
+        else:
+            raise RecordError(f"no such log file or folder: {item}")
+    if not paths:
+        raise RecordError(f"no .mcap files in {', '.join(map(str, logs))}")
+    for p in paths:  # read every log before touching anything
+        try:
+            read_log(p)
+        except LogError as exc:
+            raise RecordError(str(exc)) from exc
+    layout = DatasetLayout.at(out)
+    layout.check_writable()
+    repo_id = repo_id or f"{layout.root.parent.name or 'lcil'}/{layout.root.name}"
+    with layout.lock():
+        layout.recover_swap()
+        shard = layout.shard("converted")
+        episodes = convert_logs(paths, shard, vcodec=vcodec)
+        if layout.is_dataset():
+            import json
+
+            check_compatible(layout.info(), json.loads((shard / "meta" / "info.json").read_text()), "the logs")
+            present = set(dataset_seeds(layout.root))
+            clash = sorted(present & set(dataset_seeds(shard)))
+            if clash:
+                raise RecordError(f"{layout.root} already holds scene seeds {clash[:5]}{'...' if len(clash) > 5 else ''}")
+        merge_and_swap(
+            layout,
+            [shard],
+            repo_id,
+            {
+                "runs": [{"finished": time.strftime("%Y-%m-%d %H:%M:%S"), "argv": "lcil convert", "episodes": episodes}],
+                "name": layout.root.name,
+            },
+        )
+        if layout.staging.exists():
+            shutil.rmtree(layout.staging)
+    return episodes

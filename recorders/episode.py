@@ -1,0 +1,66 @@
+"""In-memory records of what the expert did: one per sub-task, grouped per command.
+
+Both sinks (LeRobot dataset, MCAP log) write from these records, and the MCAP
+reader rebuilds them, so a converted log and a direct recording go through the
+same code into the dataset.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lcil.objects import SceneSpec
+
+
+@dataclass
+class EpisodeRecord:
+    """One sub-task demonstration, frame-aligned: observation t, then action t."""
+
+    subtask_index: int  # position in the command's sub-task list
+    action: str  # "pick" | "place"
+    task: str  # the instruction the dataset frames carry
+    canonical_task: str  # the canonical wording of the same instruction
+    target_slot: int  # object-table slot of the object acted on
+    target_mask: np.ndarray  # (SLOTS,) 1 where an object fits the instruction
+    object_table: np.ndarray  # (SLOTS, 5) as seen at the start of the sub-task's pick
+    states: np.ndarray  # (T, 8) float32
+    actions: np.ndarray  # (T, 8) float32
+    images: np.ndarray  # (T, H, W, 3) uint8
+    success: bool
+    failure: str | None = None  # why it failed, when it did
+
+    @property
+    def length(self) -> int:
+        return len(self.states)
+
+    def phase(self) -> np.ndarray:
+        """Phase targets phi* = t / (T - 1) (thesis 4.1.1)."""
+        return np.linspace(0.0, 1.0, self.length, dtype=np.float32) if self.length > 1 else np.zeros(1, np.float32)
+
+    def phase_step(self) -> float:
+        """Phase progression target dphi* = 1 / (T - 1)."""
+        return 1.0 / (self.length - 1) if self.length > 1 else 0.0
+
+
+@dataclass
+class CommandRecord:
+    """One scene and one high-level command: the unit of an MCAP log file."""
+
+    scene: SceneSpec
+    command: str
+    command_kind: str  # "sorting" | "kitting"
+    subtask_count: int  # sub-tasks the command expands to (recorded or not)
+    fps: int
+    episodes: list[EpisodeRecord] = field(default_factory=list)
+
+    @property
+    def seed(self) -> int:
+        return int(self.scene.seed)
+
+    def successful(self) -> list[EpisodeRecord]:
+        return [e for e in self.episodes if e.success]
+
+    def failures(self) -> list[EpisodeRecord]:
+        return [e for e in self.episodes if not e.success]

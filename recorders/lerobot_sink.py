@@ -1,0 +1,187 @@
+"""Write sub-task episodes into a LeRobot v3.0 dataset, and describe its features.
+
+One sub-task is one LeRobot episode. Per-frame ``task`` is the sub-task
+instruction; the ``lcil.*`` columns keep what a whole command needs to be
+reassembled (scene seed, sub-task index and count, the command text) and the
+labels the lcil policy trains on (target slot, phase targets). They sit outside
+``observation.*`` / ``action`` on purpose: stock policies (ACT, Diffusion)
+treat every ``observation.*`` key as an input, and these are labels.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from lcil.object_table import FEATURE_NAMES, SLOTS
+from recorders.episode import CommandRecord, EpisodeRecord
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1: errors only, not its banner per episode
+
+ROBOT_TYPE = "lcil_arm7"
+JOINT_NAMES = [f"joint{i}" for i in range(1, 8)]
+STATE_NAMES = [*JOINT_NAMES, "gripper_opening"]
+ACTION_NAMES = [*(f"{j}.target" for j in JOINT_NAMES), "gripper_opening.target"]
+IMAGE_KEY = "observation.images.top"
+
+# What each column means, for the dataset card. Keys in dataset order.
+FEATURE_DOCS = {
+    "observation.state": "7 joint angles (rad) and the gripper opening between the pads (m).",
+    "action": "Joint position targets (rad) and gripper opening target (m) for the next control step.",
+    IMAGE_KEY: "Top-down RGB camera over the table (image up = away from the robot).",
+    "observation.environment_state": (
+        "Object table F: 6 zero-padded slots of [class, x1, y1, x2, y2], boxes normalised to the image "
+        "(x right, y down). Class = 1 + 6 * type + colour, type 0 cup / 1 bin, colours red, orange, "
+        "yellow, green, blue, purple; 0 = empty slot. From simulator ground truth at the start of the "
+        "sub-task's pick (constant within an episode), slots sorted by class then position."
+    ),
+    "lcil.target_slot": "Slot of the object this sub-task acts on (the cup picked, the bin placed into).",
+    "lcil.target_mask": "1 for every slot whose object fits the instruction ('the cup' can mean several).",
+    "lcil.phase": "Phase target phi* = t / (T - 1) of this frame within its sub-task.",
+    "lcil.phase_step": "Phase progression target dphi* = 1 / (T - 1).",
+    "lcil.scene_seed": "Seed of the scene (and command) this episode comes from.",
+    "lcil.subtask_index": "Position of this sub-task in its command's sub-task list.",
+    "lcil.subtask_count": "Number of sub-tasks the command expands to.",
+    "lcil.command": "The high-level command the sub-task belongs to.",
+    "lcil.canonical_task": "Canonical wording of the sub-task instruction (the `task` may be a paraphrase).",
+}
+
+
+def dataset_features(height: int, width: int) -> dict[str, dict]:
+    """LeRobot feature spec for images of ``height`` x ``width``."""
+    return {
+        "observation.state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES},
+        "action": {"dtype": "float32", "shape": (8,), "names": ACTION_NAMES},
+        IMAGE_KEY: {"dtype": "video", "shape": (height, width, 3), "names": ["height", "width", "channels"]},
+        "observation.environment_state": {
+            "dtype": "float32",
+            "shape": (len(FEATURE_NAMES),),
+            "names": list(FEATURE_NAMES),
+        },
+        "lcil.target_slot": {"dtype": "int64", "shape": (1,), "names": None},
+        "lcil.target_mask": {"dtype": "float32", "shape": (SLOTS,), "names": [f"slot{s}" for s in range(SLOTS)]},
+        "lcil.phase": {"dtype": "float32", "shape": (1,), "names": None},
+        "lcil.phase_step": {"dtype": "float32", "shape": (1,), "names": None},
+        "lcil.scene_seed": {"dtype": "int64", "shape": (1,), "names": None},
+        "lcil.subtask_index": {"dtype": "int64", "shape": (1,), "names": None},
+        "lcil.subtask_count": {"dtype": "int64", "shape": (1,), "names": None},
+        "lcil.command": {"dtype": "string", "shape": (1,), "names": None},
+        "lcil.canonical_task": {"dtype": "string", "shape": (1,), "names": None},
+    }
+
+
+def comparable_features(features: dict[str, dict]) -> dict[str, tuple]:
+    """Feature spec reduced to what must match for two datasets to be merged."""
+    return {
+        k: (v["dtype"], tuple(v["shape"]), tuple(v["names"]) if v.get("names") else None)
+        for k, v in features.items()
+        if k not in ("timestamp", "frame_index", "episode_index", "index", "task_index")
+    }
+
+
+def episode_frames(episode: EpisodeRecord, record: CommandRecord):
+    """The episode as LeRobot frame dicts (what ``add_frame`` takes)."""
+    phase = episode.phase()
+    step = np.float32(episode.phase_step())
+    table = episode.object_table.reshape(-1).astype(np.float32)
+    for t in range(episode.length):
+        yield {
+            "observation.state": episode.states[t],
+            "action": episode.actions[t],
+            IMAGE_KEY: episode.images[t],
+            "observation.environment_state": table,
+            "lcil.target_slot": np.array([episode.target_slot], dtype=np.int64),
+            "lcil.target_mask": episode.target_mask.astype(np.float32),
+            "lcil.phase": phase[t : t + 1],
+            "lcil.phase_step": np.array([step], dtype=np.float32),
+            "lcil.scene_seed": np.array([record.seed], dtype=np.int64),
+            "lcil.subtask_index": np.array([episode.subtask_index], dtype=np.int64),
+            "lcil.subtask_count": np.array([record.subtask_count], dtype=np.int64),
+            "lcil.command": record.command,
+            "lcil.canonical_task": episode.canonical_task,
+            "task": episode.task,
+        }
+
+
+# H.264 rather than LeRobot's default AV1: on 240x320 frames here SVT-AV1 (preset 12,
+# CRF 30) costs 6.2 ms of CPU per frame, as much as simulating it, while x264
+# "veryfast" at CRF 23 costs 1.4 ms for the same size (2.2 KB/frame) and quality
+# (PSNR 32.9 vs 33.0 dB) and decodes twice as fast.
+DEFAULT_VCODEC = "h264"
+
+
+def encoder_config(vcodec: str):
+    from lerobot.configs.video import RGBEncoderConfig
+
+    if vcodec == "h264":
+        return RGBEncoderConfig(vcodec="h264", preset="veryfast", crf=23)
+    return RGBEncoderConfig(vcodec=vcodec)
+
+
+def _skip_embedding_without_images() -> None:
+    """Make LeRobot's ``embed_images`` a no-op for tables without image columns.
+
+    ``save_episode`` always runs it, and it is a row-by-row ``datasets.map``: on this
+    schema ~3 ms per frame, a third of the time spent writing (measured: writing went
+    from 109 to 155 frames/s). Videos are separate files, so with no ``image``
+    feature there is nothing to embed; tables with images take the original path.
+    """
+    import datasets
+    import lerobot.datasets.dataset_writer as writer
+
+    original = writer.embed_images
+    if getattr(original, "lcil_skips_imageless", False):
+        return
+
+    def embed_images(dataset):
+        if any(isinstance(f, datasets.Image) for f in dataset.features.values()):
+            return original(dataset)
+        return dataset
+
+    embed_images.lcil_skips_imageless = True
+    writer.embed_images = embed_images
+
+
+class LeRobotSink:
+    """A LeRobot dataset being written: create, add successful episodes, finalize."""
+
+    def __init__(self, root: Path, repo_id: str, fps: int, height: int, width: int, vcodec: str = DEFAULT_VCODEC):
+        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+        _skip_embedding_without_images()
+        import av
+
+        av.logging.set_libav_level(av.logging.ERROR)  # FFmpeg's muxer notes on every episode
+        self.root = Path(root)
+        self.dataset = LeRobotDataset.create(
+            repo_id=repo_id,
+            fps=fps,
+            features=dataset_features(height, width),
+            root=self.root,
+            robot_type=ROBOT_TYPE,
+            use_videos=True,
+            rgb_encoder=encoder_config(vcodec),
+            # One encoder thread: each recorder process is meant to fill one core.
+            encoder_threads=1,
+            # Frames go straight to the encoder instead of through PNG files on disk.
+            streaming_encoding=True,
+            video_backend="pyav",
+        )
+        self.episodes = 0
+
+    def add(self, record: CommandRecord) -> int:
+        """Append the record's successful episodes; returns how many."""
+        added = 0
+        for episode in record.successful():
+            for frame in episode_frames(episode, record):
+                self.dataset.add_frame(frame)
+            self.dataset.save_episode()
+            added += 1
+        self.episodes += added
+        return added
+
+    def finalize(self) -> None:
+        self.dataset.finalize()

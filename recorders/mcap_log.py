@@ -1,0 +1,253 @@
+"""MCAP logs: one file per high-level command, JSON-encoded messages.
+
+Topics (schema):
+  /lcil/scene          lcil.Scene            the scene, command and recording settings (once)
+  /lcil/command        foxglove.Log          the command text, for viewers (once)
+  /lcil/subtask        lcil.SubTask          per sub-task: instruction, labels, outcome
+  /lcil/subtask/text   foxglove.Log          the sub-task instruction, for viewers
+  /robot               lcil.RobotFrame       per frame: state and action
+  /camera/top          foxglove.RawImage     per frame: rgb8 pixels (lossless)
+  /camera/top/objects  foxglove.ImageAnnotations  object boxes at each sub-task start
+
+Images are raw rgb8 so that a log converts to exactly the frames recorded directly;
+the MCAP chunks are zstd-compressed, which shrinks the flat-coloured base64 pixel
+text as well as PNG would (8.5 KB per 240x320 frame) at a sixth of PNG's cost
+(0.34 against 2.0 ms a frame, measured here).
+Logs are written to a temporary name and renamed when complete: a file with the
+final name is always whole, which makes the log directory a journal of finished
+commands that survives a killed recorder.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+from lcil.objects import SceneSpec, decode_class
+from recorders.episode import CommandRecord, EpisodeRecord
+from recorders.mcap_schemas import SCHEMAS
+
+LOG_PATTERN = "scene-{seed:07d}.mcap"
+LOG_LEVEL_INFO = 2
+
+
+def log_path(directory: Path, seed: int) -> Path:
+    return Path(directory) / LOG_PATTERN.format(seed=seed)
+
+
+def _time(sec_ns: int) -> dict:
+    return {"sec": sec_ns // 1_000_000_000, "nsec": sec_ns % 1_000_000_000}
+
+
+class _JsonWriter:
+    def __init__(self, stream):
+        self.writer = Writer(stream, compression=CompressionType.ZSTD)
+        self.writer.start(profile="", library="lcil")
+        self.channels: dict[str, int] = {}
+        schema_ids = {name: self.writer.register_schema(name, "jsonschema", json.dumps(s).encode()) for name, s in SCHEMAS.items()}
+        self._schema_ids = schema_ids
+
+    def channel(self, topic: str, schema: str) -> int:
+        if topic not in self.channels:
+            self.channels[topic] = self.writer.register_channel(topic, "json", self._schema_ids[schema])
+        return self.channels[topic]
+
+    def write(self, topic: str, schema: str, t_ns: int, message: dict) -> None:
+        self.write_raw(topic, schema, t_ns, json.dumps(message).encode())
+
+    def write_raw(self, topic: str, schema: str, t_ns: int, data: bytes) -> None:
+        self.writer.add_message(self.channel(topic, schema), t_ns, data, t_ns)
+
+    def finish(self) -> None:
+        self.writer.finish()
+
+
+def write_log(record: CommandRecord, path: Path, settings: dict | None = None) -> Path:
+    """Write ``record`` to ``path`` atomically (temporary file, then rename)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    frame_ns = 1_000_000_000 // record.fps
+    with open(tmp, "wb") as stream:
+        w = _JsonWriter(stream)
+        scene = record.scene.to_dict()
+        w.write(
+            "/lcil/scene",
+            "lcil.Scene",
+            0,
+            {
+                "scene": scene,
+                "command": record.command,
+                "command_kind": record.command_kind,
+                "subtask_count": record.subtask_count,
+                "fps": record.fps,
+                "settings": settings or {},
+            },
+        )
+        w.write("/lcil/command", "foxglove.Log", 0, _log(0, record.command, "command"))
+        t = 0
+        for ep in record.episodes:
+            t_ns = t * frame_ns
+            w.write("/lcil/subtask", "lcil.SubTask", t_ns, _subtask_message(ep))
+            w.write("/lcil/subtask/text", "foxglove.Log", t_ns, _log(t_ns, ep.task, "subtask"))
+            w.write("/camera/top/objects", "foxglove.ImageAnnotations", t_ns, _annotations(ep, t_ns))
+            for k in range(ep.length):
+                t_ns = t * frame_ns
+                w.write(
+                    "/robot",
+                    "lcil.RobotFrame",
+                    t_ns,
+                    {
+                        "timestamp": _time(t_ns),
+                        "subtask_index": ep.subtask_index,
+                        "frame_index": k,
+                        "state": ep.states[k].tolist(),
+                        "action": ep.actions[k].tolist(),
+                    },
+                )
+                w.write_raw("/camera/top", "foxglove.RawImage", t_ns, _raw_image_json(ep.images[k], t_ns))
+                t += 1
+        w.finish()
+        stream.flush()
+        os.fsync(stream.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def _raw_image_json(image: np.ndarray, t_ns: int) -> bytes:
+    """A foxglove.RawImage message as JSON bytes.
+
+    Spliced by hand: ``json.dumps`` scans the 300 KB base64 string for characters to
+    escape (0.66 ms a frame), and base64 has none.
+    """
+    h, w = image.shape[:2]
+    head = json.dumps(
+        {"timestamp": _time(t_ns), "frame_id": "top", "width": w, "height": h, "encoding": "rgb8", "step": w * 3}
+    )
+    return b"".join([head[:-1].encode(), b', "data": "', base64.b64encode(np.ascontiguousarray(image).data), b'"}'])
+
+
+def _log(t_ns: int, text: str, name: str) -> dict:
+    return {"timestamp": _time(t_ns), "level": LOG_LEVEL_INFO, "message": text, "name": name, "file": "", "line": 0}
+
+
+def _subtask_message(ep: EpisodeRecord) -> dict:
+    return {
+        "subtask_index": ep.subtask_index,
+        "action": ep.action,
+        "task": ep.task,
+        "canonical_task": ep.canonical_task,
+        "target_slot": ep.target_slot,
+        "target_mask": ep.target_mask.tolist(),
+        "object_table": ep.object_table.tolist(),
+        "length": ep.length,
+        "success": ep.success,
+        "failure": ep.failure,
+        "image_height": int(ep.images.shape[1]),
+        "image_width": int(ep.images.shape[2]),
+    }
+
+
+def _annotations(ep: EpisodeRecord, t_ns: int) -> dict:
+    h, w = ep.images.shape[1:3]
+    points, texts = [], []
+    for slot, row in enumerate(ep.object_table):
+        decoded = decode_class(row[0])
+        if decoded is None:
+            continue
+        x1, y1, x2, y2 = (float(v) for v in row[1:])
+        corners = [(x1, y1), (x2, y1), (x2, y2), (x1, y2)]
+        colour = {"r": 1.0, "g": 1.0, "b": 0.0, "a": 1.0} if slot == ep.target_slot else {"r": 1.0, "g": 1.0, "b": 1.0, "a": 1.0}
+        points.append(
+            {
+                "timestamp": _time(t_ns),
+                "type": 2,  # LINE_LOOP
+                "points": [{"x": x * w, "y": y * h} for x, y in corners],
+                "outline_color": colour,
+                "outline_colors": [],
+                "fill_color": {"r": 0, "g": 0, "b": 0, "a": 0},
+                "thickness": 1.0,
+            }
+        )
+        texts.append(
+            {
+                "timestamp": _time(t_ns),
+                "position": {"x": x1 * w, "y": y1 * h},
+                "text": f"{slot}: {decoded[1]} {decoded[0]}",
+                "font_size": 10.0,
+                "text_color": colour,
+                "background_color": {"r": 0, "g": 0, "b": 0, "a": 0.6},
+            }
+        )
+    return {"circles": [], "points": points, "texts": texts}
+
+
+class LogError(ValueError):
+    """An MCAP file that is not a complete lcil command log."""
+
+
+def read_log(path: Path) -> tuple[CommandRecord, dict]:
+    """Rebuild the :class:`CommandRecord` (and recording settings) from a log."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as stream:
+            reader = make_reader(stream)
+            messages = [(ch.topic, msg.log_time, json.loads(msg.data)) for _, ch, msg in reader.iter_messages(log_time_order=True)]
+    except LogError:
+        raise
+    except Exception as exc:  # mcap raises several types for truncated or foreign files
+        raise LogError(f"{path}: not a readable MCAP log ({exc})") from exc
+    header = next((m for topic, _, m in messages if topic == "/lcil/scene"), None)
+    if header is None:
+        raise LogError(f"{path}: no /lcil/scene message; not an lcil command log")
+    record = CommandRecord(
+        scene=SceneSpec.from_dict(header["scene"]),
+        command=header["command"],
+        command_kind=header["command_kind"],
+        subtask_count=int(header["subtask_count"]),
+        fps=int(header["fps"]),
+    )
+    frames: dict[int, list] = {}
+    images_at: dict[int, np.ndarray] = {}
+    subtasks = []
+    for topic, t_ns, m in messages:
+        if topic == "/lcil/subtask":
+            subtasks.append(m)
+        elif topic == "/robot":
+            frames.setdefault(m["subtask_index"], []).append((m["frame_index"], t_ns, m))
+        elif topic == "/camera/top":
+            if m.get("encoding") != "rgb8":
+                raise LogError(f"{path}: camera image encoding {m.get('encoding')!r}, expected 'rgb8'")
+            pixels = np.frombuffer(base64.b64decode(m["data"]), dtype=np.uint8)
+            images_at[t_ns] = pixels.reshape(m["height"], m["width"], 3)
+    for s in subtasks:
+        rows = sorted(frames.get(s["subtask_index"], []), key=lambda r: r[0])
+        if len(rows) != s["length"]:
+            raise LogError(f"{path}: sub-task {s['subtask_index']} has {len(rows)} frames, expected {s['length']}")
+        try:
+            images = [images_at[t_ns] for _, t_ns, _ in rows]
+        except KeyError as exc:
+            raise LogError(f"{path}: sub-task {s['subtask_index']} lacks the image at t={exc} ns") from exc
+        shape = (0, s["image_height"], s["image_width"], 3)
+        record.episodes.append(
+            EpisodeRecord(
+                subtask_index=s["subtask_index"],
+                action=s["action"],
+                task=s["task"],
+                canonical_task=s["canonical_task"],
+                target_slot=s["target_slot"],
+                target_mask=np.asarray(s["target_mask"], dtype=np.float32),
+                object_table=np.asarray(s["object_table"], dtype=np.float32),
+                states=np.asarray([m["state"] for _, _, m in rows], dtype=np.float32).reshape(-1, 8),
+                actions=np.asarray([m["action"] for _, _, m in rows], dtype=np.float32).reshape(-1, 8),
+                images=np.ascontiguousarray(np.stack(images)) if images else np.zeros(shape, np.uint8),
+                success=bool(s["success"]),
+                failure=s["failure"],
+            )
+        )
+    return record, header.get("settings", {})

@@ -1,0 +1,66 @@
+"""Combine shards into the dataset with LeRobot's own aggregation, then swap it in."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pyarrow.parquet as pq
+
+from recorders.card import write_card
+from recorders.layout import DatasetLayout, RecordError
+from recorders.lerobot_sink import comparable_features
+
+
+def dataset_seeds(root: Path) -> list[int]:
+    """Scene seeds present in a dataset, in episode order, one entry per episode."""
+    seeds: list[int] = []
+    for path in sorted((Path(root) / "data").glob("chunk-*/file-*.parquet")):
+        table = pq.read_table(path, columns=["lcil.scene_seed", "episode_index"])
+        ep = table.column("episode_index").to_numpy()
+        sd = table.column("lcil.scene_seed").to_numpy()
+        keep = [0] + [i for i in range(1, len(ep)) if ep[i] != ep[i - 1]]
+        seeds += [int(sd[i]) for i in keep] if len(ep) else []
+    return seeds
+
+
+def _total_episodes(root: Path) -> int:
+    return int(json.loads((Path(root) / "meta" / "info.json").read_text())["total_episodes"])
+
+
+def check_compatible(reference: dict, other: dict, what: str) -> None:
+    """Raise a RecordError naming the first difference in features or fps."""
+    if reference.get("fps") != other.get("fps"):
+        raise RecordError(f"{what} was recorded at {other.get('fps')} fps, the dataset at {reference.get('fps')} fps")
+    a, b = comparable_features(reference["features"]), comparable_features(other["features"])
+    for key in sorted(set(a) | set(b)):
+        if a.get(key) != b.get(key):
+            raise RecordError(
+                f"{what} has other features than the dataset: {key!r} is {b.get(key)} there, "
+                f"{a.get(key)} in the dataset (record into another --out, or with the dataset's settings)"
+            )
+
+
+def merge_and_swap(layout: DatasetLayout, shard_roots: list[Path], repo_id: str, card_context: dict) -> None:
+    """Make the dataset = existing dataset + shards (in this order), atomically."""
+    from lerobot.datasets.aggregate import aggregate_datasets
+
+    shard_roots = [r for r in shard_roots if _total_episodes(r) > 0]
+    sources = ([layout.root] if layout.is_dataset() else []) + shard_roots
+    if not shard_roots:
+        return
+    merged = layout.staging / "merged"
+    if merged.exists():
+        shutil.rmtree(merged)
+    if len(sources) == 1:
+        shutil.move(sources[0], merged)  # a single new shard is the dataset already
+    else:
+        aggregate_datasets(
+            repo_ids=[repo_id] * len(sources),
+            aggr_repo_id=repo_id,
+            roots=sources,
+            aggr_root=merged,
+        )
+    write_card(merged, repo_id, card_context)
+    layout.swap_in(merged)

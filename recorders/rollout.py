@@ -1,0 +1,117 @@
+"""Run the scripted expert through one scene's command and record every sub-task."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lcil.commands import SubTask, draw_command, expand
+from lcil.object_table import SLOTS, build_table
+from lcil.sampler import SPLITS, SceneConfig, sample_scene
+from lcil.sim.scene import CameraConfig, TableTop
+from lcil.expert import ExpertError, ScriptedExpert
+from recorders.episode import CommandRecord, EpisodeRecord
+
+# Chooses the instruction a frame carries for a sub-task (the canonical text by
+# default; the language generator supplies varied wordings).
+Labeler = Callable[[SubTask, np.random.Generator], str]
+
+
+def canonical_label(subtask: SubTask, rng: np.random.Generator) -> str:
+    return subtask.text
+
+
+@dataclass(frozen=True)
+class RecordSettings:
+    """Everything that decides what a scene seed records, apart from the seed."""
+
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    fps: int = 10
+    split: str = "train"
+
+
+def command_rng(seed: int, split: str) -> np.random.Generator:
+    """The stream that draws a scene's command and labels, independent of its layout."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), SPLITS[split], 1]))
+
+
+def plan_scene(seed: int, settings: RecordSettings):
+    """The scene, its command and the sub-tasks, without simulating anything."""
+    scene = sample_scene(seed, settings.scene, settings.split)
+    rng = command_rng(seed, settings.split)
+    command = draw_command(scene, rng)
+    return scene, command, expand(command, scene), rng
+
+
+def record_command(
+    seed: int,
+    settings: RecordSettings,
+    max_subtasks: int | None = None,
+    labeler: Labeler = canonical_label,
+) -> CommandRecord:
+    """Simulate scene ``seed``: the expert performs its command's sub-tasks in order.
+
+    Stops at the first failed sub-task (the scene no longer matches the command);
+    the failure is kept in the record, flagged. ``max_subtasks`` cuts the command
+    short (the recorder uses it to stop exactly at the requested episode count).
+    """
+    scene, command, subtasks, rng = plan_scene(seed, settings)
+    record = CommandRecord(scene, command.text, command.kind, len(subtasks), settings.fps)
+    sim = TableTop(scene, settings.camera, settings.fps)
+    expert = ScriptedExpert(sim)
+    table, order, held = None, None, None
+    try:
+        for index, subtask in enumerate(subtasks[:max_subtasks]):
+            if subtask.action == "pick":
+                # Like the runner, look at the table at the start of each pick: the arm is
+                # at home then and hides nothing. The place that follows uses the same view.
+                objects = sim.objects()
+                table, order = build_table([o.spec.class_id for o in objects], [o.bbox for o in objects])
+                held = subtask.target
+            episode = _run_subtask(sim, expert, subtask, index, table, order, held, labeler(subtask, rng))
+            record.episodes.append(episode)
+            if not episode.success:
+                break
+    finally:
+        sim.close()
+    return record
+
+
+def _run_subtask(sim, expert, subtask, index, table, order, held, label) -> EpisodeRecord:
+    mask = np.zeros(SLOTS, dtype=np.float32)
+    mask[[order.index(i) for i in subtask.matches]] = 1.0
+    episode = EpisodeRecord(
+        subtask_index=index,
+        action=subtask.action,
+        task=label,
+        canonical_task=subtask.text,
+        target_slot=order.index(subtask.target),
+        target_mask=mask,
+        object_table=table.copy(),
+        states=np.zeros((0, 8), np.float32),
+        actions=np.zeros((0, 8), np.float32),
+        images=np.zeros((0, sim.camera.height, sim.camera.width, 3), np.uint8),
+        success=False,
+    )
+    try:
+        plan = expert.plan_pick(subtask.target) if subtask.action == "pick" else expert.plan_place(subtask.target)
+    except ExpertError as exc:
+        episode.failure = f"{subtask.action}: {exc}"
+        return episode
+    n = len(plan.actions)
+    states = np.empty((n, 8), np.float32)
+    images = np.empty((n, sim.camera.height, sim.camera.width, 3), np.uint8)
+    for t, action in enumerate(plan.actions):
+        states[t] = sim.state()
+        images[t] = sim.render()
+        sim.step(action)
+    episode.states, episode.actions, episode.images = states, plan.actions.copy(), images
+    if subtask.action == "pick":
+        episode.failure = expert.pick_failure(subtask.target)
+    else:
+        episode.failure = expert.place_failure(held, subtask.target)
+    episode.success = episode.failure is None
+    return episode

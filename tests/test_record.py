@@ -1,0 +1,343 @@
+"""End to end: `lcil record` writes real LeRobot datasets and MCAP logs.
+
+Everything here runs the real simulator, the real LeRobot writer and loader and
+real subprocesses; frames are small (64 x 80) to keep it quick.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from recorders.mcap_log import read_log
+from recorders.merge import dataset_seeds
+from recorders.record import RecordRequest, plan_scenes, record
+
+LCIL = str(Path(sys.executable).parent / "lcil")
+SMALL = ["--image-size", "64x80"]
+
+
+def run_lcil(*args, timeout=600, check=True) -> subprocess.CompletedProcess:
+    proc = subprocess.run([LCIL, *args], capture_output=True, text=True, timeout=timeout)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"lcil {' '.join(args)} failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
+    return proc
+
+
+def frame_table(root: Path):
+    """All data columns of a dataset, concatenated, without file-layout columns."""
+    tables = [pq.read_table(p) for p in sorted((root / "data").glob("chunk-*/file-*.parquet"))]
+    return {c: sum((t.column(c).to_pylist() for t in tables), []) for c in tables[0].column_names}
+
+
+def load(root: Path, repo_id: str):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    return LeRobotDataset(repo_id, root=root, video_backend="pyav")
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """A small dataset recorded through the Python API, shared by read-only tests."""
+    from lcil.sim.scene import CameraConfig
+    from recorders.rollout import RecordSettings
+
+    root = tmp_path_factory.mktemp("rec") / "lcil" / "pick_place"
+    settings = RecordSettings(camera=CameraConfig(height=64, width=80))
+    summary = record(RecordRequest(out=root, episodes=9, seed=0, workers=1, settings=settings, progress=False))
+    return root, summary
+
+
+def test_stock_loader_reads_features_lengths_and_tasks(recorded):
+    root, summary = recorded
+    assert summary.episodes == 9 and summary.failed_subtasks == 0
+    ds = load(root, "lcil/pick_place")
+    assert ds.num_episodes == 9
+    assert ds.fps == 10
+    expected = {
+        "observation.state",
+        "action",
+        "observation.images.top",
+        "observation.environment_state",
+        "lcil.target_slot",
+        "lcil.phase",
+        "lcil.scene_seed",
+        "lcil.subtask_index",
+        "lcil.command",
+    }
+    assert expected <= set(ds.features)
+    item = ds[0]
+    assert item["observation.images.top"].shape == (3, 64, 80)
+    assert item["observation.state"].shape == (8,) and item["action"].shape == (8,)
+    assert item["observation.environment_state"].shape == (30,)
+    assert item["task"] == item["lcil.canonical_task"] and item["task"].startswith("pick up the")
+
+    cols = frame_table(root)
+    episodes = np.array(cols["episode_index"])
+    lengths = np.bincount(episodes)
+    assert lengths.sum() == ds.num_frames == summary.frames
+    ep_meta = ds.meta.episodes
+    assert [int(x) for x in ep_meta["length"]] == lengths.tolist()
+    # Phase targets run 0 -> 1 within each episode; sub-tasks alternate pick / place.
+    phase, step = np.array(cols["lcil.phase"]), np.array(cols["lcil.phase_step"])
+    for e in range(ds.num_episodes):
+        p = phase[episodes == e]
+        assert p[0] == 0 and np.isclose(p[-1], 1) and np.all(np.diff(p) > 0)
+        assert np.allclose(np.diff(p), step[episodes == e][0])
+    tasks = set(ds.meta.tasks.index)
+    assert tasks <= {t for t in cols["lcil.canonical_task"]}
+    assert all(t.startswith(("pick up the", "place it in the")) for t in tasks)
+    # Whole commands reassemble: each seed's sub-task indices count up from 0.
+    by_seed: dict[int, list[int]] = {}
+    for e in range(ds.num_episodes):
+        first = int(np.argmax(episodes == e))
+        by_seed.setdefault(cols["lcil.scene_seed"][first], []).append(cols["lcil.subtask_index"][first])
+    assert list(by_seed) == sorted(by_seed)
+    for indices in by_seed.values():
+        assert indices == list(range(len(indices)))
+
+    card = (root / "README.md").read_text()
+    for key in ds.features:
+        assert f"`{key}`" in card, key
+
+
+def test_mcap_logs_round_trip_the_dataset(recorded):
+    root, _ = recorded
+    cols = frame_table(root)
+    logs = sorted(root.with_name("pick_place.mcap").glob("scene-*.mcap"))
+    assert [read_log(p)[0].seed for p in logs] == sorted(set(cols["lcil.scene_seed"]))
+    states = np.array(cols["observation.state"], dtype=np.float32)
+    actions = np.array(cols["action"], dtype=np.float32)
+    offset = 0
+    for p in logs:
+        record_, settings = read_log(p)
+        assert settings["camera"] == {"height": 64, "width": 80}
+        for ep in record_.successful():
+            assert np.array_equal(states[offset : offset + ep.length], ep.states)
+            assert np.array_equal(actions[offset : offset + ep.length], ep.actions)
+            assert ep.images.shape == (ep.length, 64, 80, 3)
+            offset += ep.length
+    assert offset == len(states)
+
+
+def test_convert_repackages_logs_into_the_same_dataset(recorded, tmp_path):
+    root, _ = recorded
+    out = tmp_path / "lcil" / "converted"
+    proc = run_lcil("convert", str(root.with_name("pick_place.mcap")), "--out", str(out))
+    assert "converted 9 episodes" in proc.stdout
+    a, b = frame_table(root), frame_table(out)
+    assert a.keys() == b.keys()
+    for column in a:
+        assert a[column] == b[column], column
+    # Video frames decode to the same pixels (same encoder, same input frames).
+    da, db = load(root, "lcil/pick_place"), load(out, "lcil/converted")
+    assert np.array_equal(da[17]["observation.images.top"].numpy(), db[17]["observation.images.top"].numpy())
+
+
+def test_same_seeds_give_the_same_episodes_with_any_worker_count(tmp_path):
+    one = tmp_path / "one" / "lcil" / "pp"
+    two = tmp_path / "two" / "lcil" / "pp"
+    run_lcil("record", "--episodes", "12", "--seed", "40", "--workers", "1", "--out", str(one), "--quiet", *SMALL)
+    run_lcil("record", "--episodes", "12", "--seed", "40", "--workers", "2", "--out", str(two), "--quiet", *SMALL)
+    a, b = frame_table(one), frame_table(two)
+    assert len(set(a["episode_index"])) == 12
+    for column in a:
+        assert a[column] == b[column], column
+    for log_a in sorted(one.with_name("pp.mcap").glob("*.mcap")):
+        ra, rb = read_log(log_a)[0], read_log(two.with_name("pp.mcap") / log_a.name)[0]
+        assert ra.command == rb.command
+        for ea, eb in zip(ra.episodes, rb.episodes, strict=True):
+            assert np.array_equal(ea.images, eb.images) and np.array_equal(ea.actions, eb.actions)
+
+
+def test_rerun_appends_new_seeds(tmp_path):
+    out = tmp_path / "lcil" / "pp"
+    run_lcil("record", "--episodes", "3", "--out", str(out), "--quiet", *SMALL)
+    first = dataset_seeds(out)
+    run_lcil("record", "--episodes", "4", "--out", str(out), "--quiet", *SMALL)
+    seeds = dataset_seeds(out)
+    assert len(seeds) == 7 and seeds[:3] == first
+    assert min(seeds[3:]) > max(first)  # continues after the last seed used
+    assert load(out, "lcil/pp").num_episodes == 7
+    runs = [json.loads(x) for x in out.with_name("pp.mcap").joinpath("runs.jsonl").read_text().splitlines()]
+    assert [r["episodes"] for r in runs] == [3, 4]
+    assert not out.with_name("pp.staging").exists()
+
+
+def _logs(out: Path) -> list[Path]:
+    return sorted(out.with_name(out.name + ".mcap").glob("scene-*.mcap"))
+
+
+def _wait_for(condition, timeout=300):
+    deadline = time.time() + timeout
+    while not condition():
+        if time.time() > deadline:
+            raise AssertionError("timed out")
+        time.sleep(0.2)
+
+
+def test_kill_9_loses_only_commands_in_flight_and_the_rerun_recovers_them(tmp_path):
+    out = tmp_path / "lcil" / "pp"
+    run_lcil("record", "--episodes", "2", "--out", str(out), "--quiet", *SMALL)
+    before = frame_table(out)
+    n_logs = len(_logs(out))
+
+    proc = subprocess.Popen(
+        [LCIL, "record", "--episodes", "60", "--workers", "2", "--out", str(out), "--quiet", *SMALL],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    _wait_for(lambda: len(_logs(out)) >= n_logs + 3)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    time.sleep(1.0)  # workers die with their parent (PR_SET_PDEATHSIG); let them go
+    committed = len(_logs(out))
+    time.sleep(1.0)
+    assert len(_logs(out)) == committed, "workers kept running after the recorder was killed"
+
+    # The dataset is untouched and loads; the finished commands are in the logs.
+    assert frame_table(out) == before
+    assert load(out, "lcil/pp").num_episodes == 2
+    logged = sum(len(read_log(p)[0].successful()) for p in _logs(out)[n_logs:])
+    assert logged >= 3
+
+    proc = run_lcil("record", "--episodes", "2", "--out", str(out), *SMALL)
+    assert f"recovered {logged} episodes" in proc.stdout
+    seeds = dataset_seeds(out)
+    assert len(seeds) == 2 + logged + 2
+    assert seeds == sorted(seeds)
+    per_seed = {s: seeds.count(s) for s in seeds}
+    for p in _logs(out):  # every committed command is in the dataset exactly once
+        r = read_log(p)[0]
+        assert per_seed.get(r.seed, 0) == len(r.successful())
+    assert load(out, "lcil/pp").num_episodes == len(seeds)
+
+
+def test_a_killed_worker_is_salvaged_and_its_scenes_redone(tmp_path):
+    import psutil
+
+    out = tmp_path / "lcil" / "pp"
+    proc = subprocess.Popen(
+        [LCIL, "record", "--episodes", "30", "--seed", "0", "--workers", "2", "--out", str(out), "--quiet", *SMALL],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    _wait_for(lambda: len(_logs(out)) >= 2)
+    workers = [
+        c for c in psutil.Process(proc.pid).children() if "resource_tracker" not in " ".join(c.cmdline())
+    ]
+    assert len(workers) == 2
+    os.kill(workers[-1].pid, signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=600)
+    assert proc.returncode == 0, stderr[-3000:]
+    seeds = dataset_seeds(out)
+    assert len(seeds) == 30
+    from recorders.rollout import RecordSettings
+    from lcil.sim.scene import CameraConfig
+
+    planned = plan_scenes(0, 30, RecordSettings(camera=CameraConfig(64, 80)))
+    assert sorted(set(seeds)) == [p.seed for p in planned]
+    assert seeds == sorted(seeds)
+
+
+# -- bad input: a clear error before any work, nothing recorded is lost --------------
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--cup-colors", "red,teal"], "unknown colour 'teal'"),
+        (["--cups", "5"], "cups must satisfy"),
+        (["--bins", "2-4"], "bins must satisfy"),
+        (["--cups", "4", "--bins", "3"], "exceed the limit of 6 objects"),
+        (["--image-size", "big"], "HEIGHTxWIDTH"),
+        (["--image-size", "1000x1000"], "camera size"),
+        (["--fps", "7"], "--fps must divide"),
+        (["--episodes", "0"], "--episodes must be at least 1"),
+        (["--workers", "0"], "--workers must be at least 1"),
+    ],
+)
+def test_bad_arguments_fail_fast_and_write_nothing(tmp_path, args, message):
+    out = tmp_path / "lcil" / "pp"
+    proc = run_lcil("record", "--out", str(out), *args, check=False, timeout=120)
+    assert proc.returncode == 2
+    assert message in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert not out.exists() and not out.with_name("pp.mcap").exists()
+
+
+def test_unwritable_output_folder_is_a_clear_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    proc = run_lcil("record", "--out", str(blocker / "lcil" / "pp"), *SMALL, check=False)
+    assert proc.returncode == 2 and "cannot write to the output folder" in proc.stderr
+
+
+def test_existing_folder_that_is_not_a_dataset_is_refused(tmp_path):
+    out = tmp_path / "lcil" / "pp"
+    out.mkdir(parents=True)
+    (out / "notes.txt").write_text("mine")
+    proc = run_lcil("record", "--out", str(out), *SMALL, check=False)
+    assert proc.returncode == 2 and "not a LeRobot dataset" in proc.stderr
+    assert (out / "notes.txt").read_text() == "mine"
+
+
+def test_existing_dataset_with_other_features_is_refused_and_kept(tmp_path):
+    out = tmp_path / "lcil" / "pp"
+    run_lcil("record", "--episodes", "2", "--out", str(out), "--quiet", *SMALL)
+    files = sorted(p.relative_to(out) for p in out.rglob("*"))
+    before = frame_table(out)
+    proc = run_lcil("record", "--episodes", "2", "--out", str(out), "--image-size", "48x64", check=False)
+    assert proc.returncode == 2
+    assert "observation.images.top" in proc.stderr and "other features" in proc.stderr
+    proc = run_lcil("record", "--episodes", "2", "--out", str(out), "--fps", "20", *SMALL, check=False)
+    assert proc.returncode == 2 and "fps" in proc.stderr
+    proc = run_lcil("record", "--episodes", "2", "--seed", "0", "--out", str(out), *SMALL, check=False)
+    assert proc.returncode == 2 and "already recorded" in proc.stderr
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == files
+    assert frame_table(out) == before
+
+
+def test_stock_act_trains_on_the_dataset_without_conversion(recorded, tmp_path):
+    root, _ = recorded
+    train = Path(sys.executable).parent / "lerobot-train"
+    out = tmp_path / "act"
+    proc = subprocess.run(
+        [
+            str(train),
+            "--policy.type=act",
+            "--dataset.repo_id=lcil/pick_place",
+            f"--dataset.root={root}",
+            "--dataset.video_backend=pyav",
+            "--policy.device=cpu",
+            "--policy.push_to_hub=false",
+            "--policy.pretrained_backbone_weights=null",
+            "--policy.dim_model=64",
+            "--policy.dim_feedforward=128",
+            "--policy.chunk_size=10",
+            "--policy.n_action_steps=10",
+            "--steps=2",
+            "--batch_size=2",
+            "--num_workers=0",
+            "--save_freq=2",
+            "--log_freq=1",
+            "--wandb.enable=false",
+            f"--output_dir={out}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "step:2" in proc.stdout + proc.stderr
+    assert (out / "checkpoints" / "last" / "pretrained_model" / "model.safetensors").exists()
