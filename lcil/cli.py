@@ -127,6 +127,14 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _cmd_bench_expert(args) -> int:
+    from recorders.bench import bench_expert
+
+    result = bench_expert(scenes=args.scenes, workers=args.workers, first_seed=args.seed, settings=_settings(args))
+    print(result.markdown())
+    return 0 if result.success_rate >= 0.99 else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lcil", description="Language-conditioned imitation learning on LeRobot.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -137,7 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("--seed", type=int, default=None, help="first scene seed (default: after the last recorded)")
     rec.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (default: one per core)")
     rec.add_argument("--repo-id", default=None, help="LeRobot repo id (default: <parent>/<name> of --out)")
-    rec.add_argument("--vcodec", default="h264", help="video codec: h264 (default) or LeRobot's libsvtav1 (AV1)")
+    rec.add_argument(
+        "--vcodec", default=None, help="video codec: h264 (default) or libsvtav1 (AV1, the default for odd image sides)"
+    )
     rec.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_scene_options(rec)
     rec.set_defaults(func=_cmd_record)
@@ -146,7 +156,7 @@ def build_parser() -> argparse.ArgumentParser:
     conv.add_argument("logs", nargs="+", help="MCAP files or folders of them")
     conv.add_argument("--out", required=True, help="dataset root to create or extend")
     conv.add_argument("--repo-id", default=None)
-    conv.add_argument("--vcodec", default="h264", help="video codec: h264 (default) or libsvtav1")
+    conv.add_argument("--vcodec", default=None, help="video codec: h264 (default) or libsvtav1")
     conv.set_defaults(func=_cmd_convert)
 
     bench = sub.add_parser("bench", help="benchmarks")
@@ -157,6 +167,12 @@ def build_parser() -> argparse.ArgumentParser:
     br.add_argument("--json", default=None, help="also write the result as JSON here")
     _add_scene_options(br)
     br.set_defaults(func=_cmd_bench)
+    be = bench_sub.add_parser("expert", help="scripted expert sub-task success over many scenes")
+    be.add_argument("--scenes", type=int, default=500)
+    be.add_argument("--seed", type=int, default=0, help="first scene seed")
+    be.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    _add_scene_options(be)
+    be.set_defaults(func=_cmd_bench_expert)
     return parser
 
 

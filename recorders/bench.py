@@ -130,3 +130,78 @@ def bench_record(
     if json_out:
         Path(json_out).write_text(json.dumps(result.as_dict(), indent=2))
     return result
+
+
+# -- expert success over many scenes ---------------------------------------------------------
+
+
+@dataclass
+class ExpertBenchmark:
+    scenes: int
+    subtasks: int
+    succeeded: int
+    by_action: dict
+    failures: dict
+    seconds: float
+
+    @property
+    def success_rate(self) -> float:
+        return self.succeeded / self.subtasks if self.subtasks else float("nan")
+
+    def markdown(self) -> str:
+        rows = [
+            f"| scenes | sub-tasks | succeeded | success rate | pick | place | seconds |",
+            "|---|---|---|---|---|---|---|",
+            f"| {self.scenes} | {self.subtasks} | {self.succeeded} | {self.success_rate:.4f} | "
+            f"{self.by_action['pick'][0]}/{self.by_action['pick'][1]} | "
+            f"{self.by_action['place'][0]}/{self.by_action['place'][1]} | {self.seconds:.0f} |",
+        ]
+        if self.failures:
+            rows += ["", "Failures: " + ", ".join(f"{k}: {v}" for k, v in self.failures.items())]
+        return "\n".join(rows)
+
+
+def _expert_block(args) -> list[tuple[int, list[tuple[str, bool, str | None]]]]:
+    seeds, settings = args
+    from recorders.rollout import record_command
+
+    out = []
+    for seed in seeds:
+        rec = record_command(seed, settings)
+        out.append((seed, [(e.action, e.success, e.failure) for e in rec.episodes]))
+    return out
+
+
+def bench_expert(scenes: int = 500, workers: int = 2, first_seed: int = 0, settings: RecordSettings | None = None):
+    """Run the expert through ``scenes`` whole commands (tiny camera: physics is the point).
+
+    A command stops at its first failed sub-task, so the sub-tasks after it are not
+    attempted and not counted.
+    """
+    from collections import Counter
+
+    from lcil.sim.scene import CameraConfig
+    from recorders.record import _reason_kind
+
+    base = settings or RecordSettings()
+    settings = RecordSettings(scene=base.scene, camera=CameraConfig(16, 16), fps=base.fps, split=base.split)
+    seeds = list(range(first_seed, first_seed + scenes))
+    chunks = [seeds[i::workers] for i in range(workers)]
+    t0 = time.perf_counter()
+    if workers == 1:
+        results = [_expert_block((seeds, settings))]
+    else:
+        with mp.get_context("spawn").Pool(workers) as pool:
+            results = pool.map(_expert_block, [(c, settings) for c in chunks])
+    seconds = time.perf_counter() - t0
+    outcomes = [o for block in results for _, eps in block for o in eps]
+    by_action = {a: [sum(1 for x, ok, _ in outcomes if x == a and ok), sum(1 for x, _, _ in outcomes if x == a)] for a in ("pick", "place")}
+    failures = Counter(_reason_kind(f) for _, ok, f in outcomes if not ok)
+    return ExpertBenchmark(
+        scenes=scenes,
+        subtasks=len(outcomes),
+        succeeded=sum(1 for _, ok, _ in outcomes if ok),
+        by_action=by_action,
+        failures=dict(failures),
+        seconds=seconds,
+    )

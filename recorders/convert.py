@@ -22,7 +22,7 @@ def _image_size(record, settings: dict) -> tuple[int, int]:
     return int(cam.get("height", 240)), int(cam.get("width", 320))
 
 
-def convert_logs(paths: list[Path], shard_root: Path, vcodec: str = "h264", repo_id: str = "lcil/shard") -> int:
+def convert_logs(paths: list[Path], shard_root: Path, vcodec: str | None = None, repo_id: str = "lcil/shard") -> int:
     """Write the successful episodes of ``paths`` (in seed order) to a new dataset."""
     from recorders.lerobot_sink import LeRobotSink
 
@@ -54,7 +54,7 @@ def convert_logs(paths: list[Path], shard_root: Path, vcodec: str = "h264", repo
     return sink.episodes
 
 
-def convert(logs: list[Path], out: Path, repo_id: str | None = None, vcodec: str = "h264") -> int:
+def convert(logs: list[Path], out: Path, repo_id: str | None = None, vcodec: str | None = None) -> int:
     """Convert logs (files or folders of ``*.mcap``) into the dataset at ``out``.
 
     An existing dataset is extended; a seed it already holds is an error.

@@ -113,6 +113,17 @@ def episode_frames(episode: EpisodeRecord, record: CommandRecord):
 DEFAULT_VCODEC = "h264"
 
 
+def choose_vcodec(requested: str | None, height: int, width: int) -> str:
+    """The codec to use: H.264 by default; AV1 when a side is odd (x264's 4:2:0 needs
+    even sides, and the thesis's 320x569 frames have an odd width)."""
+    odd = height % 2 or width % 2
+    if requested is None:
+        return "libsvtav1" if odd else DEFAULT_VCODEC
+    if requested == "h264" and odd:
+        raise ValueError(f"H.264 needs even image sides; got {height}x{width} (use --vcodec libsvtav1)")
+    return requested
+
+
 def encoder_config(vcodec: str):
     from lerobot.configs.video import RGBEncoderConfig
 
@@ -145,16 +156,21 @@ def _skip_embedding_without_images() -> None:
     writer.embed_images = embed_images
 
 
+def quiet_video_logs() -> None:
+    """FFmpeg prints a muxer note for every video written or merged; keep errors only."""
+    import av
+
+    av.logging.set_libav_level(av.logging.ERROR)
+
+
 class LeRobotSink:
     """A LeRobot dataset being written: create, add successful episodes, finalize."""
 
-    def __init__(self, root: Path, repo_id: str, fps: int, height: int, width: int, vcodec: str = DEFAULT_VCODEC):
+    def __init__(self, root: Path, repo_id: str, fps: int, height: int, width: int, vcodec: str | None = None):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         _skip_embedding_without_images()
-        import av
-
-        av.logging.set_libav_level(av.logging.ERROR)  # FFmpeg's muxer notes on every episode
+        quiet_video_logs()
         self.root = Path(root)
         self.dataset = LeRobotDataset.create(
             repo_id=repo_id,
@@ -163,7 +179,7 @@ class LeRobotSink:
             root=self.root,
             robot_type=ROBOT_TYPE,
             use_videos=True,
-            rgb_encoder=encoder_config(vcodec),
+            rgb_encoder=encoder_config(choose_vcodec(vcodec, height, width)),
             # One encoder thread: each recorder process is meant to fill one core.
             encoder_threads=1,
             # Frames go straight to the encoder instead of through PNG files on disk.

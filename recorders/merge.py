@@ -46,6 +46,10 @@ def merge_and_swap(layout: DatasetLayout, shard_roots: list[Path], repo_id: str,
     """Make the dataset = existing dataset + shards (in this order), atomically."""
     from lerobot.datasets.aggregate import aggregate_datasets
 
+    from recorders.lerobot_sink import quiet_video_logs
+
+    quiet_video_logs()
+
     shard_roots = [r for r in shard_roots if _total_episodes(r) > 0]
     sources = ([layout.root] if layout.is_dataset() else []) + shard_roots
     if not shard_roots:

@@ -42,7 +42,7 @@ class RecordRequest:
     workers: int = 1
     settings: RecordSettings = field(default_factory=RecordSettings)
     repo_id: str | None = None
-    vcodec: str = "h264"
+    vcodec: str | None = None
     progress: bool = True
     argv: str = ""
 
@@ -208,9 +208,10 @@ def record(request: RecordRequest) -> RunSummary:
         raise RecordError(f"--workers must be at least 1; got {request.workers}")
     if request.seed is not None and request.seed < 0:
         raise RecordError(f"--seed must be a non-negative integer; got {request.seed}")
+    settings = request.settings
+    _check_codec(request.vcodec, settings)
     layout = DatasetLayout.at(request.out)
     layout.check_writable()
-    settings = request.settings
     summary = RunSummary()
     started = time.time()
     with layout.lock():
@@ -246,6 +247,15 @@ def record(request: RecordRequest) -> RunSummary:
             shutil.rmtree(layout.staging)
     summary.seconds = time.time() - started
     return summary
+
+
+def _check_codec(vcodec: str | None, settings: RecordSettings) -> None:
+    from recorders.lerobot_sink import choose_vcodec, encoder_config
+
+    try:
+        encoder_config(choose_vcodec(vcodec, settings.camera.height, settings.camera.width))
+    except ValueError as exc:
+        raise RecordError(f"video codec: {exc}") from exc
 
 
 def _check_existing(layout: DatasetLayout, settings: RecordSettings) -> None:
