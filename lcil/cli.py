@@ -55,6 +55,12 @@ def _add_scene_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--bin-colors", default="red,green,blue,yellow", help="comma-separated bin colours")
     g.add_argument("--image-size", default="240x320", help="top camera HEIGHTxWIDTH (up to 320x569, the thesis's)")
     g.add_argument("--fps", type=int, default=10, help="control and frame rate (default 10)")
+    g.add_argument(
+        "--labels",
+        default="varied",
+        choices=("varied", "canonical"),
+        help="sub-task instructions: varied wordings (default) or only the canonical one",
+    )
 
 
 def _settings(args):
@@ -76,7 +82,7 @@ def _settings(args):
     h, w = _image_size(args.image_size)
     if args.fps < 1 or 500 % args.fps:
         raise UsageError(f"--fps must divide the 500 Hz physics rate (e.g. 5, 10, 20, 25, 50); got {args.fps}")
-    return RecordSettings(scene=scene, camera=CameraConfig(height=h, width=w), fps=args.fps)
+    return RecordSettings(scene=scene, camera=CameraConfig(height=h, width=w), fps=args.fps, labels=args.labels)
 
 
 def _cmd_record(args) -> int:
@@ -135,6 +141,43 @@ def _cmd_bench_expert(args) -> int:
     return 0 if result.success_rate >= 0.99 else 1
 
 
+def _cmd_parse(args) -> int:
+    import json
+
+    from lcil.language.parser import ParseError, load_scene, parse
+
+    try:
+        scene = load_scene(Path(args.scene)) if args.scene else []
+        subtasks = parse(args.text, scene)
+    except ParseError as exc:
+        print(f"lcil parse: error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps({"subtasks": [s.to_json() for s in subtasks]}, indent=None if args.compact else 2))
+    return 0
+
+
+def _cmd_setup(args) -> int:
+    from lcil.language.setup_data import setup
+
+    setup(quiet=args.quiet)
+    return 0
+
+
+def _cmd_bench_language(args) -> int:
+    from lcil.language.evaluate import parse_latency, tag_accuracy_table
+
+    print(tag_accuracy_table(args.commands))
+    lat = parse_latency(args.commands)
+    print()
+    print("| parse latency after load (best of 3 per command) | mean | median | p99 | max | worst single call |")
+    print("|---|---|---|---|---|---|")
+    print(
+        f"| {args.commands} generated commands | {lat['mean_ms']:.2f} ms | {lat['p50_ms']:.2f} ms | "
+        f"{lat['p99_ms']:.2f} ms | {lat['max_ms']:.2f} ms | {lat['worst_single_call_ms']:.1f} ms |"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lcil", description="Language-conditioned imitation learning on LeRobot.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -159,6 +202,16 @@ def build_parser() -> argparse.ArgumentParser:
     conv.add_argument("--vcodec", default=None, help="video codec: h264 (default) or libsvtav1")
     conv.set_defaults(func=_cmd_convert)
 
+    prs = sub.add_parser("parse", help="expand a command into pick / place sub-tasks (JSON on stdout)")
+    prs.add_argument("text", help='the command, e.g. "put two blue cups and one red cup in the green bin"')
+    prs.add_argument("--scene", help='scene JSON: {"objects": [{"type": "cup", "color": "red"}, ...]}')
+    prs.add_argument("--compact", action="store_true", help="one-line JSON")
+    prs.set_defaults(func=_cmd_parse)
+
+    st = sub.add_parser("setup", help="build the offline language data (tagger models, word vectors)")
+    st.add_argument("--quiet", action="store_true")
+    st.set_defaults(func=_cmd_setup)
+
     bench = sub.add_parser("bench", help="benchmarks")
     bench_sub = bench.add_subparsers(dest="bench", required=True)
     br = bench_sub.add_parser("record", help="sim-only limit vs full recording throughput")
@@ -173,6 +226,9 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     _add_scene_options(be)
     be.set_defaults(func=_cmd_bench_expert)
+    bl = bench_sub.add_parser("language", help="tagger accuracy and parse latency")
+    bl.add_argument("--commands", type=int, default=2000)
+    bl.set_defaults(func=_cmd_bench_language)
     return parser
 
 

@@ -184,7 +184,7 @@ def bench_expert(scenes: int = 500, workers: int = 2, first_seed: int = 0, setti
     from recorders.record import _reason_kind
 
     base = settings or RecordSettings()
-    settings = RecordSettings(scene=base.scene, camera=CameraConfig(16, 16), fps=base.fps, split=base.split)
+    settings = RecordSettings(scene=base.scene, camera=CameraConfig(16, 16), fps=base.fps, split=base.split, labels=base.labels)
     seeds = list(range(first_seed, first_seed + scenes))
     chunks = [seeds[i::workers] for i in range(workers)]
     t0 = time.perf_counter()

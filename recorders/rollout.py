@@ -9,18 +9,29 @@ import numpy as np
 
 from lcil.commands import SubTask, draw_command, expand
 from lcil.object_table import SLOTS, build_table
+from lcil.objects import SceneError
 from lcil.sampler import SPLITS, SceneConfig, sample_scene
 from lcil.sim.scene import CameraConfig, TableTop
 from lcil.expert import ExpertError, ScriptedExpert
 from recorders.episode import CommandRecord, EpisodeRecord
 
-# Chooses the instruction a frame carries for a sub-task (the canonical text by
-# default; the language generator supplies varied wordings).
+# Chooses the instruction a frame carries for a sub-task: a wording from the
+# language generator ("grab the red mug", "pick the red cup up", ...), or the
+# canonical text. The canonical text is kept beside it in every case.
 Labeler = Callable[[SubTask, np.random.Generator], str]
 
 
 def canonical_label(subtask: SubTask, rng: np.random.Generator) -> str:
     return subtask.text
+
+
+def varied_label(subtask: SubTask, rng: np.random.Generator) -> str:
+    from lcil.language.generator import paraphrase_subtask
+
+    return paraphrase_subtask(subtask, rng)
+
+
+LABELERS: dict[str, Labeler] = {"varied": varied_label, "canonical": canonical_label}
 
 
 @dataclass(frozen=True)
@@ -31,6 +42,11 @@ class RecordSettings:
     camera: CameraConfig = field(default_factory=CameraConfig)
     fps: int = 10
     split: str = "train"
+    labels: str = "varied"  # a key of LABELERS
+
+    def __post_init__(self) -> None:
+        if self.labels not in LABELERS:
+            raise SceneError(f"unknown label style {self.labels!r}; choose from {', '.join(LABELERS)}")
 
 
 def command_rng(seed: int, split: str) -> np.random.Generator:
@@ -46,12 +62,7 @@ def plan_scene(seed: int, settings: RecordSettings):
     return scene, command, expand(command, scene), rng
 
 
-def record_command(
-    seed: int,
-    settings: RecordSettings,
-    max_subtasks: int | None = None,
-    labeler: Labeler = canonical_label,
-) -> CommandRecord:
+def record_command(seed: int, settings: RecordSettings, max_subtasks: int | None = None) -> CommandRecord:
     """Simulate scene ``seed``: the expert performs its command's sub-tasks in order.
 
     Stops at the first failed sub-task (the scene no longer matches the command);
@@ -59,6 +70,7 @@ def record_command(
     short (the recorder uses it to stop exactly at the requested episode count).
     """
     scene, command, subtasks, rng = plan_scene(seed, settings)
+    labeler = LABELERS[settings.labels]
     record = CommandRecord(scene, command.text, command.kind, len(subtasks), settings.fps)
     sim = TableTop(scene, settings.camera, settings.fps)
     expert = ScriptedExpert(sim)

@@ -79,7 +79,7 @@ def test_stock_loader_reads_features_lengths_and_tasks(recorded):
     assert item["observation.images.top"].shape == (3, 64, 80)
     assert item["observation.state"].shape == (8,) and item["action"].shape == (8,)
     assert item["observation.environment_state"].shape == (30,)
-    assert item["task"] == item["lcil.canonical_task"] and item["task"].startswith("pick up the")
+    assert item["lcil.canonical_task"].startswith("pick up the")
 
     cols = frame_table(root)
     episodes = np.array(cols["episode_index"])
@@ -93,9 +93,25 @@ def test_stock_loader_reads_features_lengths_and_tasks(recorded):
         p = phase[episodes == e]
         assert p[0] == 0 and np.isclose(p[-1], 1) and np.all(np.diff(p) > 0)
         assert np.allclose(np.diff(p), step[episodes == e][0])
-    tasks = set(ds.meta.tasks.index)
-    assert tasks <= {t for t in cols["lcil.canonical_task"]}
-    assert all(t.startswith(("pick up the", "place it in the")) for t in tasks)
+    # Every frame's instruction is a wording of its canonical sub-task: the parser,
+    # given the episode's object table as the scene, reads both the same way.
+    from lcil.language.parser import SceneObject, parse
+    from lcil.objects import decode_class
+
+    tasks = list(ds.meta.tasks.index)
+    index_of = {t: i for i, t in enumerate(tasks)}
+    seen = set()
+    for k in range(len(episodes)):
+        key = (cols["task_index"][k], cols["lcil.canonical_task"][k])
+        if key in seen:
+            continue
+        seen.add(key)
+        table = np.array(cols["observation.environment_state"][k]).reshape(6, 5)
+        scene = [SceneObject(*decode_class(row[0])) for row in table if row[0]]
+        task, canonical = tasks[key[0]], key[1]
+        assert index_of[task] == key[0]
+        assert [s.text for s in parse(task, scene)] == [canonical], (task, canonical)
+    assert len(tasks) > len(set(cols["lcil.canonical_task"])), "labels should vary"
     # Whole commands reassemble: each seed's sub-task indices count up from 0.
     by_seed: dict[int, list[int]] = {}
     for e in range(ds.num_episodes):
