@@ -178,6 +178,70 @@ def _cmd_bench_language(args) -> int:
     return 0
 
 
+def _cmd_detect(args) -> int:
+    import json
+
+    from PIL import Image
+
+    from lcil.expert import ScriptedExpert
+    from lcil.perception.detector import ColorDetector, draw
+    from lcil.sim.scene import TableTop
+    from recorders.rollout import plan_scene
+
+    settings = _settings(args)
+    settings = type(settings)(scene=settings.scene, camera=settings.camera, fps=settings.fps, split=args.split)
+    scene, command, subtasks, _ = plan_scene(args.seed, settings)
+    sim = TableTop(scene, settings.camera, settings.fps)
+    try:
+        expert = ScriptedExpert(sim)
+        done = subtasks[: args.subtasks]
+        for sub in done:  # run part of the command first: cups in bins, the arm back home
+            plan = expert.plan_pick(sub.target) if sub.action == "pick" else expert.plan_place(sub.target)
+            for action in plan.actions:
+                sim.step(action)
+        image = sim.render()
+        table, detections = ColorDetector().object_table(image)
+        truth = [(i, o) for i, o in sim.free_objects()]
+    finally:
+        sim.close()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = f"detect-{args.split}-{args.seed}" + (f"-after{len(done)}" if done else "")
+    Image.fromarray(draw(image, detections)).save(out / f"{stem}.png")
+    Image.fromarray(image).save(out / f"{stem}-raw.png")
+    (out / f"{stem}.json").write_text(
+        json.dumps(
+            {
+                "command": command.text,
+                "subtasks_done": [s.text for s in done],
+                "detections": [{"slot": k, "type": d.type, "color": d.color, "bbox": d.bbox} for k, d in enumerate(detections)],
+                "ground_truth": [{"type": o.spec.type, "color": o.spec.color, "bbox": o.bbox.tolist()} for _, o in truth],
+                "object_table": table.tolist(),
+            },
+            indent=2,
+        )
+    )
+    print(f"{len(detections)} objects detected ({len(truth)} on the table); wrote {out / (stem + '.png')}")
+    return 0
+
+
+def _cmd_bench_detector(args) -> int:
+    from lcil.perception.evaluate import benchmark
+
+    r = benchmark(args.scenes, Path(args.out), first_seed=args.seed)
+    f, p, t = r["first_frames"], r["pick_starts"], r["ms_per_frame"]
+    print("| frames | objects | detected | accuracy | false positives | mean IoU | min IoU |")
+    print("|---|---|---|---|---|---|---|")
+    for name, m in ((f"first frame of {f['frames']} scenes", f), (f"{p['frames']} pick starts after the first", p)):
+        print(
+            f"| {name} | {m['objects']} | {m['detected']} | {m['accuracy']:.4f} | {m['false_positives']} | "
+            f"{m['mean_iou']:.3f} | {m['min_iou']:.3f} |"
+        )
+    print(f"\ndetector: {t['mean']:.2f} ms mean, {t['p99']:.2f} ms p99, {t['max']:.2f} ms max per 240x320 frame")
+    print(f"confusion matrices and metrics.json in {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lcil", description="Language-conditioned imitation learning on LeRobot.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -208,6 +272,14 @@ def build_parser() -> argparse.ArgumentParser:
     prs.add_argument("--compact", action="store_true", help="one-line JSON")
     prs.set_defaults(func=_cmd_parse)
 
+    det = sub.add_parser("detect", help="detect the objects of a scene and draw them (PNG) for checking")
+    det.add_argument("--seed", type=int, default=0, help="scene seed")
+    det.add_argument("--split", default="eval", choices=("train", "eval"))
+    det.add_argument("--subtasks", type=int, default=0, help="let the expert do this many sub-tasks first")
+    det.add_argument("--out", default="outputs/detect")
+    _add_scene_options(det)
+    det.set_defaults(func=_cmd_detect)
+
     st = sub.add_parser("setup", help="build the offline language data (tagger models, word vectors)")
     st.add_argument("--quiet", action="store_true")
     st.set_defaults(func=_cmd_setup)
@@ -226,6 +298,11 @@ def build_parser() -> argparse.ArgumentParser:
     be.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     _add_scene_options(be)
     be.set_defaults(func=_cmd_bench_expert)
+    bd = bench_sub.add_parser("detector", help="detection accuracy, IoU and speed against ground truth")
+    bd.add_argument("--scenes", type=int, default=600)
+    bd.add_argument("--seed", type=int, default=0, help="first scene seed (eval split)")
+    bd.add_argument("--out", default="outputs/detector")
+    bd.set_defaults(func=_cmd_bench_detector)
     bl = bench_sub.add_parser("language", help="tagger accuracy and parse latency")
     bl.add_argument("--commands", type=int, default=2000)
     bl.set_defaults(func=_cmd_bench_language)

@@ -35,8 +35,9 @@ FEATURE_DOCS = {
     "observation.environment_state": (
         "Object table F: 6 zero-padded slots of [class, x1, y1, x2, y2], boxes normalised to the image "
         "(x right, y down). Class = 1 + 6 * type + colour, type 0 cup / 1 bin, colours red, orange, "
-        "yellow, green, blue, purple; 0 = empty slot. From simulator ground truth at the start of the "
-        "sub-task's pick (constant within an episode), slots sorted by class then position."
+        "yellow, green, blue, purple; 0 = empty slot. Bins and the cups outside bins (a cup put away is "
+        "part of its bin), from simulator ground truth at the start of the sub-task's pick (constant "
+        "within an episode), slots sorted by class then position."
     ),
     "lcil.target_slot": "Slot of the object this sub-task acts on (the cup picked, the bin placed into).",
     "lcil.target_mask": "1 for every slot whose object fits the instruction ('the cup' can mean several).",

@@ -80,10 +80,11 @@ def record_command(seed: int, settings: RecordSettings, max_subtasks: int | None
             if subtask.action == "pick":
                 # Like the runner, look at the table at the start of each pick: the arm is
                 # at home then and hides nothing. The place that follows uses the same view.
-                objects = sim.objects()
-                table, order = build_table([o.spec.class_id for o in objects], [o.bbox for o in objects])
+                free = sim.free_objects()
+                table, order = build_table([o.spec.class_id for _, o in free], [o.bbox for _, o in free])
+                slot_of = {free[position][0]: slot for slot, position in enumerate(order)}
                 held = subtask.target
-            episode = _run_subtask(sim, expert, subtask, index, table, order, held, labeler(subtask, rng))
+            episode = _run_subtask(sim, expert, subtask, index, table, slot_of, held, labeler(subtask, rng))
             record.episodes.append(episode)
             if not episode.success:
                 break
@@ -92,15 +93,15 @@ def record_command(seed: int, settings: RecordSettings, max_subtasks: int | None
     return record
 
 
-def _run_subtask(sim, expert, subtask, index, table, order, held, label) -> EpisodeRecord:
+def _run_subtask(sim, expert, subtask, index, table, slot_of, held, label) -> EpisodeRecord:
     mask = np.zeros(SLOTS, dtype=np.float32)
-    mask[[order.index(i) for i in subtask.matches]] = 1.0
+    mask[[slot_of[i] for i in subtask.matches]] = 1.0
     episode = EpisodeRecord(
         subtask_index=index,
         action=subtask.action,
         task=label,
         canonical_task=subtask.text,
-        target_slot=order.index(subtask.target),
+        target_slot=slot_of[subtask.target],
         target_mask=mask,
         object_table=table.copy(),
         states=np.zeros((0, 8), np.float32),

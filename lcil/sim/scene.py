@@ -189,6 +189,20 @@ class TableTop:
     def objects(self) -> list[ObjectState]:
         return [self.object_state(i) for i in range(len(self.scene.objects))]
 
+    def free_objects(self) -> list[tuple[int, ObjectState]]:
+        """(index, state) of the bins and of the cups outside every bin.
+
+        This is what the object table lists: a cup put away in a bin is part of the
+        bin's contents, not a candidate for the next pick (and, in the bin's own
+        colour, the camera cannot tell it from the bin).
+        """
+        out = []
+        for i, o in enumerate(self.scene.objects):
+            if o.type == "cup" and any(self.cup_within_bin(i, b) for b in self.scene.bins):
+                continue
+            out.append((i, self.object_state(i)))
+        return out
+
     def cup_touches_pads(self, index: int) -> set[int]:
         """Ids of the gripper pads currently in contact with cup ``index``."""
         cup = self._cup_geoms[index]
@@ -223,17 +237,21 @@ class TableTop:
 
     # -- object queries used by the expert and the success checks ---------------------
 
+    def cup_within_bin(self, cup: int, bin_index: int) -> bool:
+        """Seen from above, the cup's centre is inside the bin's walls."""
+        c = self.object_state(cup).position
+        b = self.scene.objects[bin_index]
+        dx, dy = c[0] - b.x, c[1] - b.y
+        cos, sin = math.cos(b.yaw), math.sin(b.yaw)
+        lx, ly = cos * dx + sin * dy, -sin * dx + cos * dy
+        return bool(max(abs(lx), abs(ly)) < BIN_INNER_HALF - 0.5 * CUP_RADIUS)
+
     def cup_in_bin(self, cup: int, bin_index: int) -> bool:
         """The cup stands upright on the table, inside the bin's walls."""
         c = self.object_state(cup)
-        b = self.scene.objects[bin_index]
-        dx, dy = c.position[0] - b.x, c.position[1] - b.y
-        cos, sin = math.cos(b.yaw), math.sin(b.yaw)
-        lx, ly = cos * dx + sin * dy, -sin * dx + cos * dy
-        inside = max(abs(lx), abs(ly)) < BIN_INNER_HALF - 0.5 * CUP_RADIUS
         upright = c.xmat[2, 2] > math.cos(math.radians(15))
         resting = c.position[2] < 0.01
-        return bool(inside and upright and resting)
+        return bool(self.cup_within_bin(cup, bin_index) and upright and resting)
 
     def close(self) -> None:
         if self._renderer is not None:

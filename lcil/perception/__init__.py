@@ -1,0 +1,1 @@
+"""Perception: the object table F from the top-down camera image (no simulator)."""

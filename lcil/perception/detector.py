@@ -1,0 +1,153 @@
+"""Cups and bins from the top-down RGB image (thesis 3.2.1), by colour and shape.
+
+No pre-trained detector can be downloaded here, and the scene's objects are
+flat-coloured, so lcil segments by hue: pixels saturated enough to be an object
+(the table and the arm are grey) get the palette colour whose hue band they fall
+in; connected components of one colour are objects; their size tells a cup
+(~5 cm across) from a bin (~16 cm). A cup standing inside a bin is part of the
+bin's contents, not a free object: it is left out of the object table, as the
+recorder's ground truth leaves it out (a cup of the bin's own colour merges into
+the bin and could not be told apart anyway).
+
+Pure numpy / OpenCV: no simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from lcil.object_table import build_table
+from lcil.objects import BIN_OUTER_HALF, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, class_id
+
+# OpenCV hue (0-180) bands around the palette's rendered hues (measured: red 0,
+# orange 18, yellow 30, green 66, blue 113, purple 139); boundaries half-way.
+HUE_BANDS: dict[str, tuple[tuple[int, int], ...]] = {
+    "red": ((0, 9), (160, 180)),
+    "orange": ((9, 24),),
+    "yellow": ((24, 45),),
+    "green": ((45, 90),),
+    "blue": ((90, 126),),
+    "purple": ((126, 160),),
+}
+MIN_SATURATION = 100  # the table and the arm stay below 25
+MIN_VALUE = 40
+
+# Camera defaults of the scene (lcil/sim/arena.xml): 1.4 m above the table, 24.2 deg fovy.
+CAMERA_HEIGHT = 1.4
+CAMERA_FOVY_DEG = 24.2
+
+
+class DetectorInputError(ValueError):
+    """The image is not an RGB frame the detector can read."""
+
+
+@dataclass(frozen=True)
+class Detection:
+    type: str  # "cup" | "bin"
+    color: str
+    bbox: tuple[float, float, float, float]  # x1, y1, x2, y2 in [0, 1] (x right, y down)
+    pixels: int
+
+    @property
+    def class_id(self) -> int:
+        return class_id(self.type, self.color)
+
+    @property
+    def label(self) -> str:
+        return f"{self.color} {self.type}"
+
+
+def pixels_per_metre(image_height: int, at_height: float = 0.0) -> float:
+    """Image scale for points ``at_height`` above the table."""
+    focal = 0.5 * image_height / math.tan(math.radians(CAMERA_FOVY_DEG) / 2)
+    return focal / (CAMERA_HEIGHT - at_height)
+
+
+class ColorDetector:
+    """Detect the scene's objects in (H, W, 3) uint8 RGB frames."""
+
+    def __init__(self, colors: tuple[str, ...] = COLOR_NAMES):
+        for c in colors:
+            if c not in HUE_BANDS:
+                raise ValueError(f"no hue band for colour {c!r}; known: {', '.join(HUE_BANDS)}")
+        self.colors = colors
+        # Hue -> palette index lookup (255 = no colour), one table lookup per pixel.
+        self._hue_to_color = np.full(256, 255, dtype=np.uint8)
+        for k, c in enumerate(colors):
+            for lo, hi in HUE_BANDS[c]:
+                self._hue_to_color[lo:hi] = k
+
+    def detect(self, image: np.ndarray) -> list[Detection]:
+        """Free cups and bins in ``image``."""
+        _check_image(image)
+        h, w = image.shape[:2]
+        ppm = pixels_per_metre(h)
+        cup_px = 2 * CUP_RADIUS * pixels_per_metre(h, CUP_HEIGHT)  # the rim, nearer the camera
+        bin_px = 2 * BIN_OUTER_HALF * ppm
+        min_area = 0.15 * math.pi * (CUP_RADIUS * ppm) ** 2  # a cup with most of it hidden
+
+        hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+        labels = self._hue_to_color[hsv[..., 0]]
+        coloured = (hsv[..., 1] >= MIN_SATURATION) & (hsv[..., 2] >= MIN_VALUE)
+        labels = np.where(coloured, labels, 255)
+
+        cups: list[tuple[Detection, tuple[float, float]]] = []
+        bins: list[tuple[Detection, np.ndarray]] = []
+        for k, color in enumerate(self.colors):
+            mask = (labels == k).astype(np.uint8)
+            if not mask.any():
+                continue
+            n, comp, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+            for j in range(1, n):
+                x, y, bw, bh, area = (int(v) for v in stats[j])
+                if area < min_area:
+                    continue  # specks where colours meet
+                size = max(bw, bh)
+                bbox = (x / w, y / h, (x + bw) / w, (y + bh) / h)
+                if size >= 0.55 * bin_px:
+                    points = cv2.findNonZero((comp[y : y + bh, x : x + bw] == j).astype(np.uint8))
+                    hull = cv2.convexHull(points + np.array([x, y], dtype=np.int32))
+                    bins.append((Detection("bin", color, bbox, area), hull))
+                elif size <= 1.6 * cup_px:
+                    cups.append((Detection("cup", color, bbox, area), tuple(centroids[j])))
+                # Components between the two sizes match neither object; they are dropped.
+        free = [cup for cup, centre in cups if not any(cv2.pointPolygonTest(hull, centre, False) >= 0 for _, hull in bins)]
+        return [b for b, _ in bins] + free
+
+    def object_table(self, image: np.ndarray) -> tuple[np.ndarray, list[Detection]]:
+        """The (6, 5) object table and the detections in slot order."""
+        detections = self.detect(image)[:6]
+        table, order = build_table([d.class_id for d in detections], [d.bbox for d in detections])
+        return table, [detections[i] for i in order]
+
+
+def _check_image(image) -> None:
+    if not isinstance(image, np.ndarray):
+        raise DetectorInputError(f"expected a numpy array, got {type(image).__name__}")
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise DetectorInputError(f"expected an (H, W, 3) RGB image, got shape {image.shape}")
+    if image.dtype != np.uint8:
+        raise DetectorInputError(f"expected uint8 pixels, got {image.dtype}")
+    if min(image.shape[:2]) < 32:
+        raise DetectorInputError(f"image {image.shape[0]}x{image.shape[1]} is too small to find cups in (min 32 px)")
+
+
+def draw(image: np.ndarray, detections: list[Detection]) -> np.ndarray:
+    """The image with each detection's box, slot index and class (thesis figure 3-3)."""
+    out = np.ascontiguousarray(image[..., ::-1])  # OpenCV draws in BGR
+    h, w = image.shape[:2]
+    scale = max(1, round(h / 240))
+    for slot, d in enumerate(detections):
+        x1, y1, x2, y2 = d.bbox
+        p1, p2 = (int(x1 * w), int(y1 * h)), (int(x2 * w) - 1, int(y2 * h) - 1)
+        cv2.rectangle(out, p1, p2, (255, 255, 255), scale)
+        cv2.rectangle(out, (p1[0] - 1, p1[1] - 1), (p2[0] + 1, p2[1] + 1), (0, 0, 0), 1)
+        text = f"{slot}: {d.label}"
+        org = (p1[0], max(10 * scale, p1[1] - 3))
+        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.35 * scale, (0, 0, 0), 2 * scale, cv2.LINE_AA)
+        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.35 * scale, (255, 255, 255), scale, cv2.LINE_AA)
+    return out[..., ::-1].copy()

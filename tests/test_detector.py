@@ -1,0 +1,131 @@
+"""The colour detector on rendered scenes, against simulator ground truth."""
+
+import numpy as np
+import pytest
+
+from lcil.expert import ScriptedExpert
+from lcil.objects import ObjectSpec, SceneSpec
+from lcil.perception.detector import ColorDetector, DetectorInputError, draw
+from lcil.perception.evaluate import DetectionScore, evaluate_first_frames, iou, plot_confusion
+from lcil.sampler import sample_scene
+from lcil.sim.scene import CameraConfig, TableTop
+
+DETECTOR = ColorDetector()
+
+
+def _score(sim) -> DetectionScore:
+    score = DetectionScore()
+    truth = [(o.spec.class_id, tuple(o.bbox)) for _, o in sim.free_objects()]
+    score.add(truth, [(d.class_id, d.bbox) for d in DETECTOR.detect(sim.render())])
+    return score
+
+
+def test_first_frames_of_random_scenes():
+    score = evaluate_first_frames(40, first_seed=900)
+    assert score.accuracy == 1.0 and score.false_positives == 0, score.confusion
+    assert score.mean_iou >= 0.9 and min(score.ious) >= 0.8
+
+
+@pytest.mark.parametrize("size", [(240, 320), (120, 160), (320, 569)])
+def test_image_sizes(size):
+    sim = TableTop(sample_scene(5, split="eval"), CameraConfig(*size))
+    try:
+        score = _score(sim)
+        assert score.accuracy == 1.0 and score.false_positives == 0
+    finally:
+        sim.close()
+
+
+def _put_away(scene: SceneSpec, cup: int, bin_index: int):
+    sim = TableTop(scene)
+    expert = ScriptedExpert(sim)
+    for make_plan in (lambda: expert.plan_pick(cup), lambda: expert.plan_place(bin_index)):
+        for action in make_plan().actions:  # plan each from where the last one ended
+            sim.step(action)
+    assert expert.place_failure(cup, bin_index) is None
+    return sim
+
+
+@pytest.mark.parametrize("cup_color", ["red", "blue"])
+def test_a_bin_with_a_cup_inside_is_still_a_bin(cup_color):
+    """The thesis's failure case: a cup placed in a bin (of its own colour, or not)
+    hid the bin. The bin is detected; the cup inside is part of it, not a free cup."""
+    scene = SceneSpec(
+        objects=(
+            ObjectSpec("cup", cup_color, 0.40, 0.20),
+            ObjectSpec("cup", "green", 0.40, -0.25),
+            ObjectSpec("bin", "red", 0.55, -0.05, 0.3),
+        )
+    )
+    sim = _put_away(scene, 0, 2)
+    try:
+        found = DETECTOR.detect(sim.render())
+        assert sorted(d.label for d in found) == ["green cup", "red bin"]
+        assert _score(sim).accuracy == 1.0
+    finally:
+        sim.close()
+
+
+def test_pick_starts_mid_command_are_not_confused():
+    """At the start of each pick the arm is back home; cups already placed sit in bins."""
+    from recorders.rollout import RecordSettings, record_command
+    from lcil.perception.evaluate import table_rows
+
+    score = DetectionScore()
+    for seed in range(900, 912):
+        for ep in record_command(seed, RecordSettings(split="eval")).episodes:
+            if ep.action == "pick" and ep.subtask_index > 0:
+                score.add(table_rows(ep.object_table), [(d.class_id, d.bbox) for d in DETECTOR.detect(ep.images[0])])
+    assert score.frames >= 5
+    assert score.accuracy == 1.0 and score.false_positives == 0, score.confusion
+
+
+def test_object_table_matches_the_recorders_layout():
+    sim = TableTop(sample_scene(7, split="eval"))
+    try:
+        table, detections = DETECTOR.object_table(sim.render())
+        assert table.shape == (6, 5) and table.dtype == np.float32
+        assert [int(r[0]) for r in table if r[0]] == [d.class_id for d in detections]
+        for row, d in zip(table, detections):
+            assert np.allclose(row[1:], d.bbox)
+    finally:
+        sim.close()
+
+
+def test_bad_frames_are_clear_errors():
+    with pytest.raises(DetectorInputError, match="numpy array"):
+        DETECTOR.detect([[1, 2, 3]])
+    with pytest.raises(DetectorInputError, match=r"\(H, W, 3\)"):
+        DETECTOR.detect(np.zeros((240, 320), np.uint8))
+    with pytest.raises(DetectorInputError, match=r"\(H, W, 3\)"):
+        DETECTOR.detect(np.zeros((240, 320, 4), np.uint8))
+    with pytest.raises(DetectorInputError, match="uint8"):
+        DETECTOR.detect(np.zeros((240, 320, 3), np.float32))
+    with pytest.raises(DetectorInputError, match="too small"):
+        DETECTOR.detect(np.zeros((8, 8, 3), np.uint8))
+    assert DETECTOR.detect(np.full((240, 320, 3), 128, np.uint8)) == []  # an empty grey table
+
+
+def test_scoring_arithmetic_and_plot(tmp_path):
+    score = DetectionScore()
+    score.add(
+        truth=[(1, (0.1, 0.1, 0.2, 0.2)), (7, (0.5, 0.5, 0.8, 0.8)), (2, (0.0, 0.0, 0.05, 0.05))],
+        found=[(1, (0.1, 0.1, 0.2, 0.2)), (8, (0.5, 0.5, 0.8, 0.8)), (3, (0.9, 0.9, 1.0, 1.0))],
+    )
+    assert score.objects == 3 and score.detected == 1 and score.false_positives == 1
+    assert score.confusion[(7, 8)] == 1 and score.confusion[(2, 0)] == 1 and score.confusion[(0, 3)] == 1
+    assert iou((0, 0, 1, 1), (0.5, 0, 1.5, 1)) == pytest.approx(1 / 3)
+    png = plot_confusion(score, tmp_path / "c.png", "test")
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_draw_marks_each_detection():
+    sim = TableTop(sample_scene(2, split="eval"))
+    try:
+        image = sim.render()
+        _, detections = DETECTOR.object_table(image)
+        drawn = draw(image, detections)
+        assert drawn.shape == image.shape and drawn.dtype == np.uint8
+        assert (drawn != image).any(axis=2).sum() > 100 * len(detections)
+    finally:
+        sim.close()
