@@ -19,15 +19,15 @@ export HF_HUB_OFFLINE := 1
 # Headless rendering on the CPU (Mesa EGL); MUJOCO_GL=osmesa is the fallback.
 export MUJOCO_GL ?= egl
 
-.PHONY: record test bench venv clean-venv
+.PHONY: record test bench train venv clean-venv
 
 venv: $(ENV)
 
-$(STAMP): pyproject.toml requirements.lock scripts/find-python312
+$(STAMP): pyproject.toml policies/pyproject.toml envs/pyproject.toml requirements.lock scripts/find-python312
 	@python=$$(scripts/find-python312) || exit 1; \
 	if [ ! -x $(BIN)/python ]; then echo "creating $(VENV) with $$python"; $$python -m venv $(VENV) || exit 1; fi
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.lock 2>&1 | { $(PIP_NOISE); }
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e . 2>&1 | { $(PIP_NOISE); }
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e . -e policies -e envs 2>&1 | { $(PIP_NOISE); }
 	@touch $(STAMP)
 
 $(DATA): $(STAMP) $(DATA_SOURCES)
@@ -36,6 +36,10 @@ $(DATA): $(STAMP) $(DATA_SOURCES)
 # Record the default dataset into datasets/lcil/pick_place (re-running appends).
 record: $(ENV)
 	$(BIN)/lcil record $(ARGS)
+
+# Train the lcil policy with stock lerobot-train (recipe: lcil/train.py, README).
+train: $(ENV)
+	$(BIN)/lcil train $(ARGS)
 
 test: $(ENV)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)

@@ -214,7 +214,10 @@ def _cmd_detect(args) -> int:
             {
                 "command": command.text,
                 "subtasks_done": [s.text for s in done],
-                "detections": [{"slot": k, "type": d.type, "color": d.color, "bbox": d.bbox} for k, d in enumerate(detections)],
+                "detections": [
+                    {"slot": k, "type": d.type, "color": d.color, "bbox": d.bbox, "point": d.point}
+                    for k, d in enumerate(detections)
+                ],
                 "ground_truth": [{"type": o.spec.type, "color": o.spec.color, "bbox": o.bbox.tolist()} for _, o in truth],
                 "object_table": table.tolist(),
             },
@@ -237,8 +240,45 @@ def _cmd_bench_detector(args) -> int:
             f"| {name} | {m['objects']} | {m['detected']} | {m['accuracy']:.4f} | {m['false_positives']} | "
             f"{m['mean_iou']:.3f} | {m['min_iou']:.3f} |"
         )
+    print("\n| action points | frames | n | median error | within 3 px | max |")
+    print("|---|---|---|---|---|---|")
+    for name, m in (("first frames", f), ("pick starts", p)):
+        for kind, e in m["action_points"].items():
+            print(f"| {kind} | {name} | {e['n']} | {e['median_px']:.2f} px | {e['within_3px']:.4f} | {e['max_px']:.1f} px |")
     print(f"\ndetector: {t['mean']:.2f} ms mean, {t['p99']:.2f} ms p99, {t['max']:.2f} ms max per 240x320 frame")
     print(f"confusion matrices and metrics.json in {args.out}")
+    return 0
+
+
+def _cmd_train(args) -> int:
+    from lcil.train import Recipe, train
+
+    recipe = Recipe(
+        episodes=args.episodes, steps=args.steps, batch_size=args.batch_size, lr=args.lr, num_workers=args.num_workers
+    )
+    checkpoint = train(recipe, Path(args.dataset), Path(args.output), device=args.device)
+    print(f"trained checkpoint: {checkpoint}")
+    return 0
+
+
+def _cmd_bench_policy(args) -> int:
+    import json
+
+    from lcil.policy_bench import evaluate, select_action_latency
+
+    results = {}
+    for task in args.tasks.split(","):
+        score = evaluate(args.checkpoint, task, args.episodes, args.seed, args.batch, args.device, args.object_table)
+        results[task] = score.as_dict()
+        r = results[task]
+        print(
+            f"{task}: success {r['success_rate']:.3f}, attention {r['attention_accuracy']:.3f}, "
+            f"selection {r['selection_accuracy']:.3f} over {r['episodes']} episodes; failures {r['failures']}"
+        )
+    results["select_action"] = select_action_latency(args.checkpoint)
+    print(f"select_action: {results['select_action']['mean_ms']:.3f} ms mean on one core")
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2))
     return 0
 
 
@@ -284,6 +324,19 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--quiet", action="store_true")
     st.set_defaults(func=_cmd_setup)
 
+    from lcil.train import DATASET, OUTPUT, Recipe
+
+    tr = sub.add_parser("train", help="train the lcil policy with stock lerobot-train (the make train recipe)")
+    tr.add_argument("--dataset", default=str(DATASET))
+    tr.add_argument("--output", default=str(OUTPUT))
+    tr.add_argument("--episodes", type=int, default=Recipe.episodes, help="record the dataset up to this many episodes")
+    tr.add_argument("--steps", type=int, default=Recipe.steps)
+    tr.add_argument("--batch-size", type=int, default=Recipe.batch_size)
+    tr.add_argument("--lr", type=float, default=Recipe.lr)
+    tr.add_argument("--num-workers", type=int, default=Recipe.num_workers)
+    tr.add_argument("--device", default="cpu")
+    tr.set_defaults(func=_cmd_train)
+
     bench = sub.add_parser("bench", help="benchmarks")
     bench_sub = bench.add_subparsers(dest="bench", required=True)
     br = bench_sub.add_parser("record", help="sim-only limit vs full recording throughput")
@@ -303,6 +356,16 @@ def build_parser() -> argparse.ArgumentParser:
     bd.add_argument("--seed", type=int, default=0, help="first scene seed (eval split)")
     bd.add_argument("--out", default="outputs/detector")
     bd.set_defaults(func=_cmd_bench_detector)
+    bp = bench_sub.add_parser("policy", help="an lcil checkpoint on single sub-tasks in unseen scenes")
+    bp.add_argument("--checkpoint", default=str(OUTPUT / "checkpoints" / "last" / "pretrained_model"))
+    bp.add_argument("--tasks", default="LcilPick-v0,LcilPlace-v0")
+    bp.add_argument("--episodes", type=int, default=200)
+    bp.add_argument("--seed", type=int, default=0, help="first evaluation scene seed")
+    bp.add_argument("--batch", type=int, default=10)
+    bp.add_argument("--device", default="cpu")
+    bp.add_argument("--object-table", default="detector", choices=("detector", "ground_truth"))
+    bp.add_argument("--json", default=None)
+    bp.set_defaults(func=_cmd_bench_policy)
     bl = bench_sub.add_parser("language", help="tagger accuracy and parse latency")
     bl.add_argument("--commands", type=int, default=2000)
     bl.set_defaults(func=_cmd_bench_language)

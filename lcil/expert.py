@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lcil.objects import BIN_SLOT_OFFSET, CUP_RADIUS
 from lcil.sim.ik import IKError, gripper_down
 from lcil.sim.scene import HOME_TCP, HOME_YAW, TableTop
 
@@ -103,26 +102,15 @@ class ScriptedExpert:
         return self._plan(pick_waypoints(float(pos[0]), float(pos[1])))
 
     def plan_place(self, bin_index: int) -> Plan:
-        slot = self.free_slot(bin_index)
+        slot = self.sim.free_slot(bin_index)
         b = self.sim.scene.objects[bin_index]
+        if slot is None:
+            raise ExpertError(f"the {b.label} has no free slot")
         x, y = b.bin_slot_xy(slot)
         # Close along the diagonal through the bin centre: both pads then face open
         # space (the bin's middle and its corner), never a neighbouring slot's cup.
         slot_yaw = math.atan2(y - b.y, x - b.x)
         return self._plan(place_waypoints(x, y, slot_yaw))
-
-    def free_slot(self, bin_index: int) -> int:
-        """The free slot of the bin nearest the robot's base."""
-        b = self.sim.scene.objects[bin_index]
-        cups = [self.sim.object_state(i).position for i in self.sim.scene.cups]
-        free = []
-        for slot in range(4):
-            x, y = b.bin_slot_xy(slot)
-            if all(math.hypot(c[0] - x, c[1] - y) > BIN_SLOT_OFFSET - 0.2 * CUP_RADIUS or c[2] > 0.02 for c in cups):
-                free.append((math.hypot(x, y), slot))
-        if not free:
-            raise ExpertError(f"the {b.label} has no free slot")
-        return min(free)[1]
 
     def _plan(self, waypoints: list[Waypoint]) -> Plan:
         sim = self.sim

@@ -10,7 +10,9 @@ treat every ``observation.*`` key as an input, and these are labels.
 
 from __future__ import annotations
 
+import logging
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +35,8 @@ FEATURE_DOCS = {
     "action": "Joint position targets (rad) and gripper opening target (m) for the next control step.",
     IMAGE_KEY: "Top-down RGB camera over the table (image up = away from the robot).",
     "observation.environment_state": (
-        "Object table F: 6 zero-padded slots of [class, x1, y1, x2, y2], boxes normalised to the image "
-        "(x right, y down). Class = 1 + 6 * type + colour, type 0 cup / 1 bin, colours red, orange, "
+        "Object table F: 6 zero-padded slots of [class, x1, y1, x2, y2, px, py], boxes and points normalised "
+        "to the image (x right, y down); (px, py) is the action point: a cup's centre, a bin's next free slot. Class = 1 + 6 * type + colour, type 0 cup / 1 bin, colours red, orange, "
         "yellow, green, blue, purple; 0 = empty slot. Bins and the cups outside bins (a cup put away is "
         "part of its bin), from simulator ground truth at the start of the sub-task's pick (constant "
         "within an episode), slots sorted by class then position."
@@ -43,6 +45,7 @@ FEATURE_DOCS = {
     "lcil.target_mask": "1 for every slot whose object fits the instruction ('the cup' can mean several).",
     "lcil.phase": "Phase target phi* = t / (T - 1) of this frame within its sub-task.",
     "lcil.phase_step": "Phase progression target dphi* = 1 / (T - 1).",
+    "lcil.start_state": "observation.state at the sub-task's first frame (the thesis initialises its robot GRU with it).",
     "lcil.scene_seed": "Seed of the scene (and command) this episode comes from.",
     "lcil.subtask_index": "Position of this sub-task in its command's sub-task list.",
     "lcil.subtask_count": "Number of sub-tasks the command expands to.",
@@ -66,6 +69,7 @@ def dataset_features(height: int, width: int) -> dict[str, dict]:
         "lcil.target_mask": {"dtype": "float32", "shape": (SLOTS,), "names": [f"slot{s}" for s in range(SLOTS)]},
         "lcil.phase": {"dtype": "float32", "shape": (1,), "names": None},
         "lcil.phase_step": {"dtype": "float32", "shape": (1,), "names": None},
+        "lcil.start_state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES},
         "lcil.scene_seed": {"dtype": "int64", "shape": (1,), "names": None},
         "lcil.subtask_index": {"dtype": "int64", "shape": (1,), "names": None},
         "lcil.subtask_count": {"dtype": "int64", "shape": (1,), "names": None},
@@ -98,6 +102,7 @@ def episode_frames(episode: EpisodeRecord, record: CommandRecord):
             "lcil.target_mask": episode.target_mask.astype(np.float32),
             "lcil.phase": phase[t : t + 1],
             "lcil.phase_step": np.array([step], dtype=np.float32),
+            "lcil.start_state": episode.states[0],
             "lcil.scene_seed": np.array([record.seed], dtype=np.int64),
             "lcil.subtask_index": np.array([episode.subtask_index], dtype=np.int64),
             "lcil.subtask_count": np.array([record.subtask_count], dtype=np.int64),
@@ -157,6 +162,33 @@ def _skip_embedding_without_images() -> None:
     writer.embed_images = embed_images
 
 
+ENCODER_QUEUE_FRAMES = 2048
+
+
+class _DroppedFrames(logging.Handler):
+    def __init__(self):
+        super().__init__(logging.WARNING)
+        self.messages: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if "dropped" in record.getMessage():
+            self.messages.append(record.getMessage())
+
+
+@contextmanager
+def _fail_on_dropped_frames(seed: int, subtask: int):
+    """A video with frames missing is corrupt; LeRobot only logs a warning."""
+    handler = _DroppedFrames()
+    log = logging.getLogger("lerobot.datasets.video_utils")
+    log.addHandler(handler)
+    try:
+        yield
+    finally:
+        log.removeHandler(handler)
+    if handler.messages:
+        raise RuntimeError(f"the video encoder dropped frames of scene {seed} sub-task {subtask}: {handler.messages[0]}")
+
+
 def quiet_video_logs() -> None:
     """FFmpeg prints a muxer note for every video written or merged; keep errors only."""
     import av
@@ -185,6 +217,11 @@ class LeRobotSink:
             encoder_threads=1,
             # Frames go straight to the encoder instead of through PNG files on disk.
             streaming_encoding=True,
+            # LeRobot's streaming encoder is built for live cameras: when its queue is
+            # full for 0.1 s it drops the frame. A whole episode is handed over at once
+            # here, so the queue must hold the longest episode (measured drops with the
+            # default of 30 when both cores were busy).
+            encoder_queue_maxsize=ENCODER_QUEUE_FRAMES,
             video_backend="pyav",
         )
         self.episodes = 0
@@ -193,9 +230,12 @@ class LeRobotSink:
         """Append the record's successful episodes; returns how many."""
         added = 0
         for episode in record.successful():
-            for frame in episode_frames(episode, record):
-                self.dataset.add_frame(frame)
-            self.dataset.save_episode()
+            if episode.length > ENCODER_QUEUE_FRAMES:
+                raise RuntimeError(f"episode of {episode.length} frames exceeds the encoder queue ({ENCODER_QUEUE_FRAMES})")
+            with _fail_on_dropped_frames(record.seed, episode.subtask_index):
+                for frame in episode_frames(episode, record):
+                    self.dataset.add_frame(frame)
+                self.dataset.save_episode()
             added += 1
         self.episodes += added
         return added

@@ -160,7 +160,7 @@ def _annotations(ep: EpisodeRecord, t_ns: int) -> dict:
         decoded = decode_class(row[0])
         if decoded is None:
             continue
-        x1, y1, x2, y2 = (float(v) for v in row[1:])
+        x1, y1, x2, y2 = (float(v) for v in row[1:5])
         corners = [(x1, y1), (x2, y1), (x2, y2), (x1, y2)]
         colour = {"r": 1.0, "g": 1.0, "b": 0.0, "a": 1.0} if slot == ep.target_slot else {"r": 1.0, "g": 1.0, "b": 1.0, "a": 1.0}
         points.append(

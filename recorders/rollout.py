@@ -81,7 +81,11 @@ def record_command(seed: int, settings: RecordSettings, max_subtasks: int | None
                 # Like the runner, look at the table at the start of each pick: the arm is
                 # at home then and hides nothing. The place that follows uses the same view.
                 free = sim.free_objects()
-                table, order = build_table([o.spec.class_id for _, o in free], [o.bbox for _, o in free])
+                table, order = build_table(
+                    [o.spec.class_id for _, o in free],
+                    [o.bbox for _, o in free],
+                    [sim.action_point(i) for i, _ in free],
+                )
                 slot_of = {free[position][0]: slot for slot, position in enumerate(order)}
                 held = subtask.target
             episode = _run_subtask(sim, expert, subtask, index, table, slot_of, held, labeler(subtask, rng))

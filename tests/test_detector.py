@@ -15,8 +15,9 @@ DETECTOR = ColorDetector()
 
 def _score(sim) -> DetectionScore:
     score = DetectionScore()
-    truth = [(o.spec.class_id, tuple(o.bbox)) for _, o in sim.free_objects()]
-    score.add(truth, [(d.class_id, d.bbox) for d in DETECTOR.detect(sim.render())])
+    truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i))) for i, o in sim.free_objects()]
+    found = [(d.class_id, d.bbox, d.point) for d in DETECTOR.detect(sim.render())]
+    score.add(truth, found, (sim.camera.height, sim.camera.width))
     return score
 
 
@@ -61,7 +62,10 @@ def test_a_bin_with_a_cup_inside_is_still_a_bin(cup_color):
     try:
         found = DETECTOR.detect(sim.render())
         assert sorted(d.label for d in found) == ["green cup", "red bin"]
-        assert _score(sim).accuracy == 1.0
+        score = _score(sim)
+        assert score.accuracy == 1.0
+        # The bin's action point moved on to the next free slot, not the filled one.
+        assert max(score.point_errors["bin"]) <= 3
     finally:
         sim.close()
 
@@ -75,19 +79,22 @@ def test_pick_starts_mid_command_are_not_confused():
     for seed in range(900, 912):
         for ep in record_command(seed, RecordSettings(split="eval")).episodes:
             if ep.action == "pick" and ep.subtask_index > 0:
-                score.add(table_rows(ep.object_table), [(d.class_id, d.bbox) for d in DETECTOR.detect(ep.images[0])])
+                found = [(d.class_id, d.bbox, d.point) for d in DETECTOR.detect(ep.images[0])]
+                score.add(table_rows(ep.object_table), found, ep.images.shape[1:3])
     assert score.frames >= 5
     assert score.accuracy == 1.0 and score.false_positives == 0, score.confusion
+    # Each bin's free slot is found as the expert chose it (to a few pixels).
+    assert np.median(score.point_errors["bin"]) <= 2 and np.mean(np.array(score.point_errors["bin"]) <= 3) >= 0.9
 
 
 def test_object_table_matches_the_recorders_layout():
     sim = TableTop(sample_scene(7, split="eval"))
     try:
         table, detections = DETECTOR.object_table(sim.render())
-        assert table.shape == (6, 5) and table.dtype == np.float32
+        assert table.shape == (6, 7) and table.dtype == np.float32
         assert [int(r[0]) for r in table if r[0]] == [d.class_id for d in detections]
         for row, d in zip(table, detections):
-            assert np.allclose(row[1:], d.bbox)
+            assert np.allclose(row[1:5], d.bbox) and np.allclose(row[5:7], d.point)
     finally:
         sim.close()
 

@@ -78,7 +78,7 @@ def test_stock_loader_reads_features_lengths_and_tasks(recorded):
     item = ds[0]
     assert item["observation.images.top"].shape == (3, 64, 80)
     assert item["observation.state"].shape == (8,) and item["action"].shape == (8,)
-    assert item["observation.environment_state"].shape == (30,)
+    assert item["observation.environment_state"].shape == (42,)
     assert item["lcil.canonical_task"].startswith("pick up the")
 
     cols = frame_table(root)
@@ -106,7 +106,7 @@ def test_stock_loader_reads_features_lengths_and_tasks(recorded):
         if key in seen:
             continue
         seen.add(key)
-        table = np.array(cols["observation.environment_state"][k]).reshape(6, 5)
+        table = np.array(cols["observation.environment_state"][k]).reshape(6, 7)
         scene = [SceneObject(*decode_class(row[0])) for row in table if row[0]]
         task, canonical = tasks[key[0]], key[1]
         assert index_of[task] == key[0]

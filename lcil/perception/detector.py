@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from lcil.object_table import build_table
-from lcil.objects import BIN_OUTER_HALF, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, class_id
+from lcil.objects import BIN_OUTER_HALF, BIN_SLOT_OFFSET, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, class_id
 
 # OpenCV hue (0-180) bands around the palette's rendered hues (measured: red 0,
 # orange 18, yellow 30, green 66, blue 113, purple 139); boundaries half-way.
@@ -36,9 +36,12 @@ HUE_BANDS: dict[str, tuple[tuple[int, int], ...]] = {
 MIN_SATURATION = 100  # the table and the arm stay below 25
 MIN_VALUE = 40
 
-# Camera defaults of the scene (lcil/sim/arena.xml): 1.4 m above the table, 24.2 deg fovy.
+# Camera defaults of the scene (lcil/sim/arena.xml): 1.4 m above the table point
+# (0.5, 0), 24.2 deg fovy, image up = +x; the robot's base is at the origin.
 CAMERA_HEIGHT = 1.4
 CAMERA_FOVY_DEG = 24.2
+CAMERA_X = 0.5
+
 
 
 class DetectorInputError(ValueError):
@@ -51,6 +54,7 @@ class Detection:
     color: str
     bbox: tuple[float, float, float, float]  # x1, y1, x2, y2 in [0, 1] (x right, y down)
     pixels: int
+    point: tuple[float, float] = (0.0, 0.0)  # action point in [0, 1]: cup centre, bin's next free slot
 
     @property
     def class_id(self) -> int:
@@ -110,18 +114,64 @@ class ColorDetector:
                 bbox = (x / w, y / h, (x + bw) / w, (y + bh) / h)
                 if size >= 0.55 * bin_px:
                     points = cv2.findNonZero((comp[y : y + bh, x : x + bw] == j).astype(np.uint8))
-                    hull = cv2.convexHull(points + np.array([x, y], dtype=np.int32))
-                    bins.append((Detection("bin", color, bbox, area), hull))
+                    points = points + np.array([x, y], dtype=np.int32)
+                    hull = cv2.convexHull(points)
+                    bins.append((Detection("bin", color, bbox, area), hull, cv2.minAreaRect(points)))
                 elif size <= 1.6 * cup_px:
-                    cups.append((Detection("cup", color, bbox, area), tuple(centroids[j])))
+                    centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
+                    cups.append((Detection("cup", color, bbox, area, centre), tuple(centroids[j])))
                 # Components between the two sizes match neither object; they are dropped.
-        free = [cup for cup, centre in cups if not any(cv2.pointPolygonTest(hull, centre, False) >= 0 for _, hull in bins)]
-        return [b for b, _ in bins] + free
+        free = [cup for cup, centre in cups if not any(cv2.pointPolygonTest(hull, centre, False) >= 0 for _, hull, _ in bins)]
+        found_bins = []
+        for b, _, rect in bins:
+            point = self._next_free_slot(rect, labels, hsv, self.colors.index(b.color), ppm, (h, w))
+            found_bins.append(Detection(b.type, b.color, b.bbox, b.pixels, point))
+        return found_bins + free
+
+    @staticmethod
+    def _next_free_slot(rect, labels, hsv, color_index, ppm, size) -> tuple[float, float]:
+        """The free slot nearest the robot's base, as the expert chooses it.
+
+        The bin's outline is its walls' tops; its rotated rectangle gives the four slot
+        centres (at the same fraction of the way to each corner), scaled to table level
+        for perspective. Around an empty slot's centre the floor is one flat shade of
+        the bin's colour; a cup there shows another colour, or, in the bin's own
+        colour, its rim and the shade inside it (brightness alone cannot tell: bright
+        colours clip at full value for floor and cup alike).
+        """
+        h, w = size
+        principal = np.array([w / 2, h / 2])
+        centre = np.array(rect[0])
+        corners = cv2.boxPoints(rect)
+        to_table = (CAMERA_HEIGHT - BIN_WALL_HEIGHT) / CAMERA_HEIGHT
+        fraction = BIN_SLOT_OFFSET / BIN_OUTER_HALF
+        slots = [principal + (centre + fraction * (c - centre) - principal) * to_table for c in corners]
+        base = np.array([w / 2, h / 2 + CAMERA_X * ppm])  # the robot's base, below the image
+        radius = max(1, int(round(0.6 * CUP_RADIUS * ppm)))
+
+        def disc(p):
+            r, c = int(round(p[1])), int(round(p[0]))
+            r0, r1, c0, c1 = max(r - radius, 0), min(r + radius + 1, h), max(c - radius, 0), min(c + radius + 1, w)
+            return labels[r0:r1, c0:c1], hsv[r0:r1, c0:c1, 2].astype(np.float32)
+
+        floor = principal + (centre - principal) * to_table  # the bin's middle: never under a cup
+        r, c = int(round(floor[1])), int(round(floor[0]))
+        floor_value = float(np.median(hsv[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2, 2]))
+        free = []
+        for p in slots:
+            lab, val = disc(p)
+            if lab.size == 0:
+                continue
+            differs = (lab != color_index) | (np.abs(val - floor_value) > 0.03 * floor_value)
+            if differs.mean() < 0.1:
+                free.append((float(np.linalg.norm(p - base)), tuple(p)))
+        chosen = min(free)[1] if free else tuple(floor)
+        return chosen[0] / w, chosen[1] / h
 
     def object_table(self, image: np.ndarray) -> tuple[np.ndarray, list[Detection]]:
-        """The (6, 5) object table and the detections in slot order."""
+        """The (6, 7) object table and the detections in slot order."""
         detections = self.detect(image)[:6]
-        table, order = build_table([d.class_id for d in detections], [d.bbox for d in detections])
+        table, order = build_table([d.class_id for d in detections], [d.bbox for d in detections], [d.point for d in detections])
         return table, [detections[i] for i in order]
 
 
@@ -146,6 +196,8 @@ def draw(image: np.ndarray, detections: list[Detection]) -> np.ndarray:
         p1, p2 = (int(x1 * w), int(y1 * h)), (int(x2 * w) - 1, int(y2 * h) - 1)
         cv2.rectangle(out, p1, p2, (255, 255, 255), scale)
         cv2.rectangle(out, (p1[0] - 1, p1[1] - 1), (p2[0] + 1, p2[1] + 1), (0, 0, 0), 1)
+        px, py = int(d.point[0] * w), int(d.point[1] * h)
+        cv2.drawMarker(out, (px, py), (255, 255, 255), cv2.MARKER_CROSS, 6 * scale, scale)
         text = f"{slot}: {d.label}"
         org = (p1[0], max(10 * scale, p1[1] - 3))
         cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.35 * scale, (0, 0, 0), 2 * scale, cv2.LINE_AA)

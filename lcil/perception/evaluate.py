@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lcil.object_table import SLOT_FEATURES
 from lcil.objects import COLOR_NAMES, OBJECT_TYPES
 
 MATCH_IOU = 0.5
@@ -36,6 +37,7 @@ class DetectionScore:
     ious: list[float] = field(default_factory=list)
     confusion: Counter = field(default_factory=Counter)  # (true class, detected class or 0 = missed)
     frames: int = 0
+    point_errors: dict[str, list[float]] = field(default_factory=lambda: {"cup": [], "bin": []})  # pixels
 
     @property
     def accuracy(self) -> float:
@@ -45,8 +47,9 @@ class DetectionScore:
     def mean_iou(self) -> float:
         return float(np.mean(self.ious)) if self.ious else float("nan")
 
-    def add(self, truth: list[tuple[int, tuple]], found: list[tuple[int, tuple]]) -> None:
-        """Score one frame: ``truth`` and ``found`` are (class id, box) lists."""
+    def add(self, truth: list[tuple], found: list[tuple], image_size: tuple[int, int] | None = None) -> None:
+        """Score one frame: ``truth`` and ``found`` are (class id, box[, action point]) lists;
+        with ``image_size`` (h, w) and points, action-point errors are kept in pixels."""
         from scipy.optimize import linear_sum_assignment
 
         self.frames += 1
@@ -63,6 +66,10 @@ class DetectionScore:
                     if truth[r][0] == found[c][0]:
                         self.detected += 1
                         self.ious.append(float(overlap[r, c]))
+                        if image_size and len(truth[r]) > 2 and len(found[c]) > 2:
+                            h, w = image_size
+                            d = np.hypot((truth[r][2][0] - found[c][2][0]) * w, (truth[r][2][1] - found[c][2][1]) * h)
+                            self.point_errors["cup" if truth[r][0] <= len(COLOR_NAMES) else "bin"].append(float(d))
         for r, t in enumerate(truth):
             if r not in matched_truth:
                 self.confusion[(t[0], 0)] += 1
@@ -72,7 +79,18 @@ class DetectionScore:
                 self.confusion[(0, f[0])] += 1
 
     def as_dict(self) -> dict:
+        points = {
+            kind: {
+                "n": len(e),
+                "median_px": float(np.median(e)),
+                "within_3px": float(np.mean(np.array(e) <= 3)),
+                "max_px": float(np.max(e)),
+            }
+            for kind, e in self.point_errors.items()
+            if e
+        }
         return {
+            "action_points": points,
             "frames": self.frames,
             "objects": self.objects,
             "detected": self.detected,
@@ -83,9 +101,13 @@ class DetectionScore:
         }
 
 
-def table_rows(table: np.ndarray) -> list[tuple[int, tuple]]:
-    """(class id, box) of each filled slot of an object table."""
-    return [(int(round(r[0])), tuple(float(v) for v in r[1:])) for r in np.asarray(table).reshape(-1, 5) if r[0] > 0]
+def table_rows(table: np.ndarray) -> list[tuple[int, tuple, tuple]]:
+    """(class id, box, action point) of each filled slot of an object table."""
+    return [
+        (int(round(r[0])), tuple(float(v) for v in r[1:5]), (float(r[5]), float(r[6])))
+        for r in np.asarray(table).reshape(-1, SLOT_FEATURES)
+        if r[0] > 0
+    ]
 
 
 def evaluate_first_frames(scenes: int, first_seed: int = 0, split: str = "eval", camera=None) -> DetectionScore:
@@ -99,9 +121,9 @@ def evaluate_first_frames(scenes: int, first_seed: int = 0, split: str = "eval",
     for seed in range(first_seed, first_seed + scenes):
         sim = TableTop(sample_scene(seed, split=split), camera or CameraConfig())
         try:
-            truth = [(o.spec.class_id, tuple(o.bbox)) for o in sim.objects()]
-            found = [(d.class_id, d.bbox) for d in detector.detect(sim.render())]
-            score.add(truth, found)
+            truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i))) for i, o in enumerate(sim.objects())]
+            found = [(d.class_id, d.bbox, d.point) for d in detector.detect(sim.render())]
+            score.add(truth, found, (sim.camera.height, sim.camera.width))
         finally:
             sim.close()
     return score
@@ -120,8 +142,8 @@ def evaluate_pick_starts(scenes: int, first_seed: int = 0, split: str = "eval", 
     for seed in range(first_seed, first_seed + scenes):
         for ep in record_command(seed, settings).episodes:
             if ep.action == "pick" and ep.subtask_index > 0 and ep.length:
-                found = [(d.class_id, d.bbox) for d in detector.detect(ep.images[0])]
-                score.add(table_rows(ep.object_table), found)
+                found = [(d.class_id, d.bbox, d.point) for d in detector.detect(ep.images[0])]
+                score.add(table_rows(ep.object_table), found, ep.images.shape[1:3])
     return score
 
 

@@ -17,6 +17,7 @@ from dm_control import mjcf
 from lcil.objects import (
     BIN_INNER_HALF,
     BIN_OUTER_HALF,
+    BIN_SLOT_OFFSET,
     BIN_WALL_HEIGHT,
     CUP_HEIGHT,
     CUP_RADIUS,
@@ -252,6 +253,29 @@ class TableTop:
         upright = c.xmat[2, 2] > math.cos(math.radians(15))
         resting = c.position[2] < 0.01
         return bool(self.cup_within_bin(cup, bin_index) and upright and resting)
+
+    def free_slot(self, bin_index: int) -> int | None:
+        """The free slot of the bin nearest the robot's base (the expert's choice), or
+        None when all four hold a cup. A cup held above the bin does not count."""
+        b = self.scene.objects[bin_index]
+        cups = [self.object_state(i).position for i in self.scene.cups]
+        free = []
+        for slot in range(4):
+            x, y = b.bin_slot_xy(slot)
+            if all(math.hypot(c[0] - x, c[1] - y) > 0.8 * BIN_SLOT_OFFSET or c[2] > 0.02 for c in cups):
+                free.append((math.hypot(x, y), slot))
+        return min(free)[1] if free else None
+
+    def action_point(self, index: int) -> np.ndarray:
+        """Where the gripper acts on an object, in normalised image coordinates: a cup's
+        box centre; the table-level centre of a bin's next free slot (its centre if full)."""
+        o = self.object_state(index)
+        if o.spec.type == "cup":
+            return np.array([(o.bbox[0] + o.bbox[2]) / 2, (o.bbox[1] + o.bbox[3]) / 2])
+        slot = self.free_slot(index)
+        x, y = o.spec.bin_slot_xy(slot) if slot is not None else (o.spec.x, o.spec.y)
+        col, row = self.project(np.array([[x, y, 0.0]]))[0]
+        return np.array([col / self.camera.width, row / self.camera.height])
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -1,0 +1,167 @@
+"""A single pick or place sub-task in the simulated table-top, as a gymnasium env.
+
+``reset(seed)`` builds evaluation scene ``seed``, draws its command, picks one of
+its pick (or place) sub-tasks, and lets the scripted expert perform everything
+before it; the policy then gets the instruction (``task_description``), the
+robot state, the object table (from the detector, or ground truth) and the
+camera. An episode ends when the sub-task succeeds physically, fails for good,
+or runs out of steps.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from lcil.expert import ScriptedExpert
+from lcil.object_table import SLOT_FEATURES, SLOTS, build_table
+from lcil.objects import CUP_HEIGHT
+from lcil.sim.entities import GRIPPER_MAX_OPENING
+from lcil.sim.scene import CameraConfig, TableTop
+from recorders.rollout import LABELERS, RecordSettings, plan_scene
+
+
+class SubTaskEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        subtask: str = "pick",
+        obs_type: str = "pixels_agent_pos",
+        image_height: int = 240,
+        image_width: int = 320,
+        split: str = "eval",
+        object_table: str = "detector",
+        labels: str = "varied",
+        render_mode: str = "rgb_array",
+    ):
+        if subtask not in ("pick", "place"):
+            raise ValueError(f"subtask must be 'pick' or 'place'; got {subtask!r}")
+        self.subtask_kind = subtask
+        self.obs_type = obs_type
+        self.object_table_source = object_table
+        self.render_mode = render_mode
+        self.settings = RecordSettings(camera=CameraConfig(image_height, image_width), split=split, labels=labels)
+        self.labeler = LABELERS[labels]
+        obs = {
+            "agent_pos": spaces.Box(-np.inf, np.inf, (8,), np.float32),
+            "environment_state": spaces.Box(0.0, np.inf, (SLOTS * SLOT_FEATURES,), np.float32),
+        }
+        if obs_type == "pixels_agent_pos":
+            obs["pixels"] = spaces.Dict({"top": spaces.Box(0, 255, (image_height, image_width, 3), np.uint8)})
+        self.observation_space = spaces.Dict(obs)
+        low = np.full(8, -np.pi, np.float32)
+        high = np.full(8, np.pi, np.float32)
+        low[7], high[7] = 0.0, GRIPPER_MAX_OPENING
+        self.action_space = spaces.Box(low, high, dtype=np.float32)
+        self.sim: TableTop | None = None
+        self.task_description = ""
+        self.task = ""
+        self._detector = None
+
+    # -- episode set-up -------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        scene_seed = int(seed) if seed is not None else int(self.np_random.integers(0, 2**31 - 1))
+        rng = np.random.default_rng(np.random.SeedSequence([scene_seed, 7]))
+        scene, command, subtasks, label_rng = plan_scene(scene_seed, self.settings)
+        indices = [i for i, s in enumerate(subtasks) if s.action == self.subtask_kind]
+        chosen = indices[int(rng.integers(len(indices)))]
+        if self.sim is not None:
+            self.sim.close()
+        self.sim = TableTop(scene, self.settings.camera, self.settings.fps)
+        expert = ScriptedExpert(self.sim)
+        pick_index = chosen if self.subtask_kind == "pick" else chosen - 1
+        for sub in subtasks[:pick_index]:  # the command so far, done by the expert
+            self._run_expert(expert, sub)
+        self._table, self._slot_objects = self._object_table()
+        if self.subtask_kind == "place":
+            self._run_expert(expert, subtasks[pick_index])
+        self.expert = expert
+        self.current = subtasks[chosen]
+        self.held = subtasks[pick_index].target
+        self.scene_seed, self.command = scene_seed, command.text
+        self.task_description = self.labeler(self.current, label_rng)
+        self.task = self.current.text
+        # Slots the instruction's words fit: what attention should mark (thesis 4.1.3).
+        self.target_mask = np.array([o in self.current.matches for o in self._slot_objects] + [False] * (SLOTS - len(self._slot_objects)), dtype=bool)
+        info = {"is_success": False, "scene_seed": scene_seed, "command": command.text, "target_mask": self.target_mask}
+        return self._observation(), info
+
+    def _run_expert(self, expert: ScriptedExpert, sub) -> None:
+        plan = expert.plan_pick(sub.target) if sub.action == "pick" else expert.plan_place(sub.target)
+        for action in plan.actions:
+            self.sim.step(action)
+
+    def _object_table(self) -> tuple[np.ndarray, list[int | None]]:
+        """The flat object table and, per filled slot, the scene object it shows."""
+        free = self.sim.free_objects()
+        truth, order = build_table(
+            [o.spec.class_id for _, o in free], [o.bbox for _, o in free], [self.sim.action_point(i) for i, _ in free]
+        )
+        slot_objects: list[int | None] = [free[k][0] for k in order]
+        table = truth
+        if self.object_table_source == "detector":
+            if self._detector is None:
+                from lcil.perception.detector import ColorDetector
+
+                self._detector = ColorDetector()
+            table, detections = self._detector.object_table(self.sim.render())
+            slot_objects = [_match(d, truth, slot_objects) for d in detections]
+        return table.reshape(-1).astype(np.float32), slot_objects
+
+    # -- stepping -------------------------------------------------------------------------------
+
+    def _observation(self) -> dict:
+        obs = {"agent_pos": self.sim.state(), "environment_state": self._table.copy()}
+        if self.obs_type == "pixels_agent_pos":
+            obs["pixels"] = {"top": self.sim.render()}
+        return obs
+
+    def step(self, action):
+        self.sim.step(np.asarray(action, dtype=np.float64).reshape(8))
+        success, failed = self._outcome()
+        info = {"is_success": success}
+        if failed:
+            info["failure"] = failed
+        return self._observation(), float(success), bool(success or failed), False, info
+
+    def _outcome(self) -> tuple[bool, str | None]:
+        sim, expert = self.sim, self.expert
+        if self.subtask_kind == "pick":
+            for cup in sim.scene.cups:
+                if expert.pick_failure(cup) is None:  # this cup is held, lifted
+                    if cup in self.current.matches:
+                        return True, None
+                    return False, f"lifted the {sim.scene.objects[cup].label}, which the words do not fit"
+            return False, None
+        if expert.place_failure(self.held, self.current.target) is None:
+            return True, None
+        cup = sim.object_state(self.held)
+        outside = not sim.cup_within_bin(self.held, self.current.target)
+        if outside and not sim.cup_touches_pads(self.held) and cup.position[2] < 0.2 * CUP_HEIGHT:
+            return False, f"the {cup.spec.label} was put down outside the {sim.scene.objects[self.current.target].label}"
+        return False, None
+
+    def render(self):
+        return self.sim.render() if self.sim is not None else None
+
+    def close(self):
+        if self.sim is not None:
+            self.sim.close()
+            self.sim = None
+
+
+def _match(detection, truth: np.ndarray, truth_objects: list[int]) -> int | None:
+    """The ground-truth object a detection shows: same class, best box overlap."""
+    from lcil.perception.evaluate import iou
+
+    best, best_iou = None, 0.5
+    for row, obj in zip(truth, truth_objects):
+        if int(row[0]) == detection.class_id:
+            overlap = iou(tuple(row[1:5]), detection.bbox)
+            if overlap > best_iou:
+                best, best_iou = obj, overlap
+    return best

@@ -1,0 +1,107 @@
+"""``lcil train`` (``make train``): the recipe that trains the lcil policy with stock lerobot-train.
+
+1. The dataset (``datasets/lcil/pick_place``) gets recorded up to the recipe's
+   episode count if it holds fewer.
+2. A copy without the camera video is made with LeRobot's ``remove_feature``: the
+   policy reads the object table, not pixels, and LeRobot's reader would decode a
+   video frame for every sample anyway (measured: 23 ms a sample with the video
+   against 2.7 ms without, with the policy's action window).
+3. ``lerobot-train --policy.type=lcil`` runs on the copy with the recipe below.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+DATASET = Path("datasets/lcil/pick_place")
+OUTPUT = Path("outputs/train/lcil")
+
+
+@dataclass(frozen=True)
+class Recipe:
+    episodes: int = 2000  # sub-task episodes recorded (the issue's budget: <= 2000)
+    steps: int = 20_000
+    batch_size: int = 64
+    lr: float = 1e-3  # peak of a cosine schedule; the thesis's constant 1e-4 needs ~10x the steps
+    num_workers: int = 2
+    seed: int = 1000
+    save_freq: int = 5_000
+    log_freq: int = 500
+
+    def lerobot_args(self, dataset: Path, repo_id: str, output: Path, device: str) -> list[str]:
+        return [
+            "--policy.type=lcil",
+            f"--dataset.repo_id={repo_id}",
+            f"--dataset.root={dataset}",
+            # The copy has no video; naming the decoder skips probing torchcodec, which
+            # cannot load here (no system FFmpeg) and logs a page about it.
+            "--dataset.video_backend=pyav",
+            f"--policy.device={device}",
+            "--policy.push_to_hub=false",
+            f"--policy.optimizer_lr={self.lr}",
+            "--policy.scheduler=cosine",
+            f"--steps={self.steps}",
+            f"--batch_size={self.batch_size}",
+            f"--num_workers={self.num_workers}",
+            f"--seed={self.seed}",
+            f"--save_freq={self.save_freq}",
+            f"--log_freq={self.log_freq}",
+            "--wandb.enable=false",
+            f"--output_dir={output}",
+        ]
+
+
+def _episodes(root: Path) -> int:
+    info = root / "meta" / "info.json"
+    return int(json.loads(info.read_text())["total_episodes"]) if info.is_file() else 0
+
+
+def ensure_episodes(root: Path, episodes: int, workers: int) -> None:
+    have = _episodes(root)
+    if have >= episodes:
+        return
+    print(f"lcil train: {root} has {have} episodes; recording {episodes - have} more", file=sys.stderr)
+    from recorders.record import RecordRequest, record
+
+    record(RecordRequest(out=root, episodes=episodes - have, workers=workers, argv="lcil train (top-up)"))
+
+
+def state_only_copy(root: Path) -> Path:
+    """``<root>_states``: the dataset without its video, rebuilt when the dataset changed."""
+    from lerobot.datasets.dataset_tools import remove_feature
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    copy = root.with_name(root.name + "_states")
+    stamp = copy / "meta" / "lcil_source.json"
+    source = {"episodes": _episodes(root), "frames": json.loads((root / "meta" / "info.json").read_text())["total_frames"]}
+    if stamp.is_file() and json.loads(stamp.read_text()) == source:
+        return copy
+    if copy.exists():
+        shutil.rmtree(copy)
+    repo = f"{root.parent.name}/{root.name}"
+    remove_feature(
+        LeRobotDataset(repo, root=root, video_backend="pyav"),
+        feature_names=["observation.images.top"],
+        output_dir=copy,
+        repo_id=f"{repo}_states",
+    )
+    stamp.write_text(json.dumps(source))
+    return copy
+
+
+def train(recipe: Recipe, dataset: Path = DATASET, output: Path = OUTPUT, device: str = "cpu", resume_output: bool = False) -> Path:
+    ensure_episodes(dataset, recipe.episodes, workers=os.cpu_count() or 1)
+    copy = state_only_copy(dataset)
+    if output.exists() and not resume_output:
+        raise RuntimeError(f"{output} exists; move it away or pass --output to train into another folder")
+    args = recipe.lerobot_args(copy, f"{dataset.parent.name}/{copy.name}", output, device)
+    exe = Path(sys.executable).parent / "lerobot-train"
+    print("lcil train: " + " ".join([exe.name, *args]), file=sys.stderr)
+    subprocess.run([str(exe), *args], check=True)
+    return output / "checkpoints" / "last" / "pretrained_model"

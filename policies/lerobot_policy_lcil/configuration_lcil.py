@@ -1,0 +1,169 @@
+"""Configuration of the lcil policy: language-conditioned attention + movement primitives.
+
+Sizes default to the thesis's (sections 3.2.3-3.2.6; loss weights from 4.1.1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs import NormalizationMode, PreTrainedConfig
+from lerobot.optim import AdamConfig
+from lerobot.optim.schedulers import CosineAnnealingWithWarmupSchedulerConfig
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+
+# Dataset columns with the training labels (written by `lcil record`).
+TARGET_SLOT = "lcil.target_slot"
+TARGET_MASK = "lcil.target_mask"
+PHASE = "lcil.phase"
+PHASE_STEP = "lcil.phase_step"
+START_STATE = "lcil.start_state"
+LABEL_KEYS = (TARGET_SLOT, TARGET_MASK, PHASE, PHASE_STEP, START_STATE)
+
+
+@PreTrainedConfig.register_subclass("lcil")
+@dataclass
+class LcilConfig(PreTrainedConfig):
+    """lcil policy (thesis chapter 3), as a LeRobot policy.
+
+    Inputs: ``observation.state`` (joint angles + gripper), ``observation.environment_state``
+    (the object table: slots of [class, x1, y1, x2, y2, px, py]) and the ``task`` text,
+    which the processor turns into GloVe word vectors. Images are not used: the
+    object table is the image's summary (thesis 3.2.1).
+    """
+
+    n_obs_steps: int = 1
+    fps: int = 10  # control rate; set from the dataset when training
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "STATE": NormalizationMode.MEAN_STD,
+            "ACTION": NormalizationMode.MEAN_STD,
+            # The object table is already in [0, 1] image units plus class ids,
+            # which the model one-hot encodes: normalising would blur the ids.
+            "ENV": NormalizationMode.IDENTITY,
+            "VISUAL": NormalizationMode.IDENTITY,
+        }
+    )
+
+    # Language (3.2.3): up to 15 words of 50-d GloVe vectors, a GRU to s in R^32.
+    max_words: int = 15
+    word_dim: int = 50
+    sentence_dim: int = 32
+
+    # Objects (3.2.1): C slots of [class, x1, y1, x2, y2, px, py].
+    slots: int = 6
+    slot_features: int = 7
+    # Class ids become one-hot type and colour (the thesis fed the raw id, a number
+    # whose size means nothing to the network); "id" keeps the thesis's encoding.
+    class_encoding: str = "onehot"
+    n_colors: int = 6
+    n_types: int = 2
+
+    # Attention (3.3, 3.4): f_a maps [f_c, s] to 64, w_a to one score per slot.
+    attention_dim: int = 64
+    # Sub-task embedding (3.5): e = ReLU(W [F . Pi(a), s] + b) in R^32.
+    embedding_dim: int = 32
+    # Where the gripper starts every pick, in normalised image coordinates (the robot's
+    # home, straight below the image's bottom edge); among slots that fit the words,
+    # Pi picks the one nearest it, as the recorded demonstrations do.
+    home_point: tuple[float, float] = (0.5, 1.0)
+    attention_threshold: float = 0.5
+
+    # Control (3.6, 3.7): a GRU cell initialised from the sub-task's start state gives
+    # h_r; MLPs give the primitive's weights (B Gaussian kernels per DoF), phase and
+    # phase step.
+    robot_hidden_dim: int = 8  # thesis: h_r in R^7 for 7 joints; here 7 joints + gripper
+    n_basis: int = 11
+    control_hidden_dim: int = 128
+    # Future demonstrated actions the primitive is scored on (LeRobot's action window):
+    # 1.6 s at 10 fps. Each extra offset costs LeRobot's reader ~0.07 ms per sample.
+    horizon: int = 16
+
+    # Loss weights (4.1.1).
+    attention_weight: float = 1.0
+    phase_weight: float = 1.0
+    phase_step_weight: float = 14.0
+    weights_weight: float = 50.0
+    trajectory_weight: float = 5.0
+
+    # Optimiser (4.1.1: Adam, lr 1e-4, constant). "cosine" anneals from optimizer_lr
+    # to zero after a warm-up, which `make train` uses with a larger peak rate.
+    optimizer_lr: float = 1e-4
+    optimizer_weight_decay: float = 0.0
+    optimizer_grad_clip_norm: float = 10.0
+    scheduler: str = "constant"  # or "cosine"
+    scheduler_warmup_steps: int = 500
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.scheduler not in ("constant", "cosine"):
+            raise ValueError(f"`scheduler` must be 'constant' or 'cosine'. Got {self.scheduler!r}.")
+        if self.class_encoding not in ("onehot", "id"):
+            raise ValueError(f"`class_encoding` must be 'onehot' or 'id'. Got {self.class_encoding!r}.")
+        for name in (
+            "max_words",
+            "word_dim",
+            "sentence_dim",
+            "slots",
+            "attention_dim",
+            "embedding_dim",
+            "robot_hidden_dim",
+            "control_hidden_dim",
+            "horizon",
+        ):
+            if getattr(self, name) < 1:
+                raise ValueError(f"`{name}` must be positive. Got {getattr(self, name)}.")
+        if self.n_basis < 2:
+            raise ValueError(f"`n_basis` must be at least 2. Got {self.n_basis}.")
+        if self.slot_features < 5:
+            raise ValueError(f"`slot_features` must be at least 5 (class + box). Got {self.slot_features}.")
+        if self.n_obs_steps != 1:
+            raise ValueError(f"lcil reads one observation per step; history comes from its GRU. Got `n_obs_steps={self.n_obs_steps}`.")
+
+    @property
+    def object_dim(self) -> int:
+        """Width of one slot as the network sees it."""
+        rest = self.slot_features - 1
+        return (self.n_types + self.n_colors if self.class_encoding == "onehot" else 1) + rest
+
+    def get_optimizer_preset(self) -> AdamConfig:
+        return AdamConfig(
+            lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay, grad_clip_norm=self.optimizer_grad_clip_norm
+        )
+
+    def get_scheduler_preset(self) -> CosineAnnealingWithWarmupSchedulerConfig | None:
+        if self.scheduler == "cosine":
+            return CosineAnnealingWithWarmupSchedulerConfig(num_warmup_steps=self.scheduler_warmup_steps)
+        return None
+
+    def validate_features(self) -> None:
+        state, env = self.input_features.get(OBS_STATE), self.input_features.get(OBS_ENV_STATE)
+        if state is None:
+            raise ValueError(f"lcil needs '{OBS_STATE}' among the input features; got {sorted(self.input_features)}")
+        if env is None:
+            raise ValueError(
+                f"lcil needs the object table '{OBS_ENV_STATE}' among the input features; got {sorted(self.input_features)}"
+            )
+        if tuple(env.shape) != (self.slots * self.slot_features,):
+            raise ValueError(
+                f"'{OBS_ENV_STATE}' must hold {self.slots} slots of {self.slot_features} values "
+                f"({self.slots * self.slot_features},). Got shape {tuple(env.shape)}."
+            )
+        action = self.output_features.get(ACTION)
+        if action is None or tuple(action.shape) != tuple(state.shape):
+            raise ValueError(
+                f"lcil's action is the next robot state: '{ACTION}' must have the shape of '{OBS_STATE}' "
+                f"{tuple(state.shape)}. Got {None if action is None else tuple(action.shape)}."
+            )
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> list[int]:
+        return list(range(self.horizon))
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None

@@ -1,0 +1,111 @@
+"""The lerobot_env_lcil gymnasium plug-in and stock lerobot-eval on an lcil checkpoint."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from lerobot.envs.configs import EnvConfig
+from lerobot.envs.factory import make_env
+from lerobot.utils.import_utils import register_third_party_plugins
+
+BIN = Path(sys.executable).parent
+
+
+def _env(task: str, **kw):
+    register_third_party_plugins()
+    cfg = EnvConfig.get_choice_class("lcil")(task=task, obs_type="agent_pos", **kw)
+    return cfg, make_env(cfg, n_envs=1)["lcil"][0]
+
+
+def _expert_actions(vec) -> np.ndarray:
+    env = vec.envs[0].unwrapped
+    plan = env.expert.plan_pick(env.current.target) if env.subtask_kind == "pick" else env.expert.plan_place(env.current.target)
+    return plan.actions
+
+
+def test_the_expert_succeeds_in_both_environments():
+    for task in ("LcilPick-v0", "LcilPlace-v0"):
+        for seed in (3, 11):
+            _, vec = _env(task)
+            obs, info = vec.reset(seed=[seed])
+            assert obs["environment_state"].shape == (1, 42) and obs["agent_pos"].shape == (1, 8)
+            (text,) = vec.call("task_description")
+            assert text.split()[0] in ("pick", "grab", "take", "lift", "grasp", "get", "place", "put", "drop", "set", "release", "lower")
+            done = False
+            for action in _expert_actions(vec):
+                obs, reward, terminated, truncated, info = vec.step(action[None])
+                if terminated[0]:
+                    done = True
+                    break
+            assert done, f"{task} seed {seed}: the expert did not finish"
+            assert info["final_info"]["is_success"][0] if "final_info" in info else info["is_success"][0]
+            vec.close()
+
+
+def test_holding_still_fails_by_timeout_and_seeds_repeat():
+    _, vec = _env("LcilPick-v0", episode_length=5)
+    obs, _ = vec.reset(seed=[7])
+    first = obs["environment_state"].copy()
+    for _ in range(5):
+        obs, reward, terminated, truncated, info = vec.step(vec.envs[0].unwrapped.sim.command[None])
+    assert truncated[0] and not terminated[0] and reward[0] == 0
+    obs, _ = vec.reset(seed=[7])
+    assert np.array_equal(obs["environment_state"], first)
+    vec.close()
+
+
+def test_the_env_registers_with_gymnasium():
+    register_third_party_plugins()
+    import lerobot_env_lcil  # noqa: F401
+
+    assert "lerobot_env_lcil/LcilPick-v0" in gym.registry and "lerobot_env_lcil/LcilPlace-v0" in gym.registry
+
+
+def test_stock_lerobot_eval_loads_an_lcil_checkpoint(tiny_dataset, tmp_path):
+    train = subprocess.run(
+        [
+            str(BIN / "lerobot-train"),
+            "--policy.type=lcil",
+            "--dataset.repo_id=lcil/tiny",
+            f"--dataset.root={tiny_dataset}",
+            "--dataset.video_backend=pyav",
+            "--policy.device=cpu",
+            "--policy.push_to_hub=false",
+            "--steps=4",
+            "--batch_size=4",
+            "--num_workers=0",
+            "--save_freq=4",
+            "--wandb.enable=false",
+            f"--output_dir={tmp_path / 'train'}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert train.returncode == 0, train.stderr[-3000:]
+    ckpt = tmp_path / "train" / "checkpoints" / "last" / "pretrained_model"
+    out = tmp_path / "eval"
+    proc = subprocess.run(
+        [
+            str(BIN / "lerobot-eval"),
+            f"--policy.path={ckpt}",
+            "--policy.device=cpu",
+            "--env.type=lcil",
+            "--env.task=LcilPick-v0",
+            "--env.obs_type=agent_pos",
+            "--env.episode_length=10",
+            "--eval.n_episodes=2",
+            "--eval.batch_size=2",
+            f"--output_dir={out}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    info = json.loads((out / "eval_info.json").read_text())
+    text = json.dumps(info)
+    assert "pc_success" in text

@@ -1,0 +1,123 @@
+"""The lcil policy as a LeRobot plug-in: factory, training, save / load, bad input."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from lerobot.configs.types import FeatureType
+from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
+from lerobot.datasets.factory import resolve_delta_timestamps
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot.policies.factory import get_policy_class, make_policy, make_policy_config, make_pre_post_processors
+from lerobot.utils.import_utils import register_third_party_plugins
+
+from lerobot_policy_lcil.modeling_lcil import LcilPolicy, MalformedBatchError
+from lerobot_policy_lcil.processor_lcil import MissingTaskError, WordVectorsProcessorStep
+
+BIN = Path(sys.executable).parent
+
+
+def _policy_and_processors(root: Path, **overrides):
+    """What lerobot-train builds: the policy, its processors, the dataset with the
+    policy's action window."""
+    register_third_party_plugins()
+    meta = LeRobotDatasetMetadata("lcil/tiny", root=root)
+    cfg = make_policy_config("lcil", device="cpu", **overrides)
+    policy = make_policy(cfg, ds_meta=meta)
+    pre, post = make_pre_post_processors(cfg, dataset_stats=meta.stats)
+    ds = LeRobotDataset("lcil/tiny", root=root, delta_timestamps=resolve_delta_timestamps(cfg, meta), video_backend="pyav")
+    return ds, cfg, policy, pre, post
+
+
+def _batch(ds, cfg, indices):
+    return torch.utils.data.default_collate([ds[i] for i in indices])
+
+
+def test_policy_type_resolves_through_lerobots_factory(tiny_dataset):
+    register_third_party_plugins()
+    cfg = make_policy_config("lcil", device="cpu")
+    assert cfg.type == "lcil" and get_policy_class("lcil") is LcilPolicy
+    ds, cfg, policy, pre, post = _policy_and_processors(tiny_dataset)
+    assert any(isinstance(s, WordVectorsProcessorStep) for s in pre.steps)
+    assert cfg.input_features["observation.environment_state"].type is FeatureType.ENV
+    n = sum(p.numel() for p in policy.parameters())
+    assert 30_000 < n < 100_000  # thesis-sized (the source model had ~41k)
+
+
+def test_lerobot_train_runs_and_lowers_the_loss(tiny_dataset, tmp_path):
+    out = tmp_path / "train"
+    proc = subprocess.run(
+        [
+            str(BIN / "lerobot-train"),
+            "--policy.type=lcil",
+            "--dataset.repo_id=lcil/tiny",
+            f"--dataset.root={tiny_dataset}",
+            "--dataset.video_backend=pyav",
+            "--policy.device=cpu",
+            "--policy.push_to_hub=false",
+            "--policy.optimizer_lr=1e-3",
+            "--steps=150",
+            "--batch_size=16",
+            "--num_workers=0",
+            "--log_freq=10",
+            "--save_freq=150",
+            "--seed=1",
+            "--wandb.enable=false",
+            f"--output_dir={out}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    losses = [float(x) for x in re.findall(r"step:\d+ .*? loss:([0-9.]+)", proc.stdout + proc.stderr)]
+    assert len(losses) >= 10
+    assert sum(losses[-3:]) < 0.8 * sum(losses[:3]), losses
+    assert (out / "checkpoints" / "last" / "pretrained_model" / "model.safetensors").exists()
+
+
+def test_save_and_load_give_identical_actions(tiny_dataset, tmp_path):
+    ds, cfg, policy, pre, post = _policy_and_processors(tiny_dataset)
+    batch = pre(_batch(ds, cfg, [0, 5, 20]))
+    policy.save_pretrained(tmp_path / "model")
+    loaded = LcilPolicy.from_pretrained(tmp_path / "model")
+    assert torch.equal(loaded.state_mean, policy.state_mean)
+    policy.reset()
+    loaded.reset()
+    for _ in range(4):  # a few closed-loop steps with the same observations
+        a, b = policy.select_action(batch), loaded.select_action(batch)
+        assert torch.equal(a, b)
+    assert policy.last_phase.shape == (3,) and policy.last_attention.shape == (3, 6)
+    assert policy.selected_slot.shape == (3,)
+    chunk = policy.predict_action_chunk(batch)
+    assert chunk.shape == (3, cfg.horizon, 8)
+
+
+def test_forward_gives_every_loss_term(tiny_dataset):
+    ds, cfg, policy, pre, post = _policy_and_processors(tiny_dataset)
+    loss, info = policy.forward(pre(_batch(ds, cfg, [1, 2, 30])))
+    assert loss.ndim == 0 and torch.isfinite(loss)
+    for key in ("loss_attention", "loss_phase", "loss_phase_step", "loss_weights", "loss_trajectory", "attention_accuracy"):
+        assert key in info
+    loss.backward()
+    assert all(p.grad is not None for p in policy.model.f_w.parameters())
+
+
+def test_malformed_batches_are_clear_errors(tiny_dataset):
+    ds, cfg, policy, pre, post = _policy_and_processors(tiny_dataset)
+    raw = _batch(ds, cfg, [0, 1])
+    no_task = {k: v for k, v in raw.items() if k != "task"}
+    with pytest.raises(MissingTaskError, match="no 'task'"):
+        pre(no_task)
+    batch = pre(raw)
+    broken = dict(batch, **{"observation.environment_state": batch["observation.environment_state"][:, :30]})
+    with pytest.raises(MalformedBatchError, match="observation.environment_state"):
+        policy.select_action(broken)
+    unlabelled = {k: v for k, v in batch.items() if k != "lcil.phase"}
+    with pytest.raises(MalformedBatchError, match="lcil.phase"):
+        policy.forward(unlabelled)
+    with pytest.raises(ValueError, match="class_encoding"):
+        make_policy_config("lcil", class_encoding="binary")
