@@ -7,5 +7,8 @@ by naming convention.
 """
 
 from .configuration_lcil import LcilConfig
+from .label_passthrough import keep_labels_in_batches
+
+keep_labels_in_batches()
 
 __all__ = ["LcilConfig"]

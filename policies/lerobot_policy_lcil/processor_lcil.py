@@ -5,8 +5,7 @@ Before the model: add a batch dimension, turn the ``task`` instruction into a
 normalise state and action. After: unnormalise the action, back to the CPU.
 
 The training labels (``lcil.*`` columns: target slot, phase targets) are not
-observations, and LeRobot's batch-to-transition conversion drops keys it does not
-know; the training pipeline carries them through as complementary data.
+observations; they travel as complementary data (see ``label_passthrough``).
 """
 
 from __future__ import annotations
@@ -37,7 +36,6 @@ from .configuration_lcil import LcilConfig
 
 OBS_WORD_VECTORS = OBS_LANGUAGE + ".word_vectors"  # (B, max_words, word_dim)
 OBS_WORD_MASK = OBS_LANGUAGE + ".attention_mask"  # (B, max_words) bool: a word is there
-LABEL_PREFIX = "lcil."
 
 
 class MissingTaskError(ValueError):
@@ -99,17 +97,6 @@ class WordVectorsProcessorStep(ObservationProcessorStep):
         return {**features, PipelineFeatureType.OBSERVATION: obs}
 
 
-def batch_to_transition_with_labels(batch: dict[str, Any]):
-    """LeRobot's conversion, keeping the ``lcil.*`` label columns as complementary data."""
-    transition = batch_to_transition(batch)
-    labels = {k: v for k, v in batch.items() if k.startswith(LABEL_PREFIX)}
-    if labels:
-        comp = dict(transition.get(TransitionKey.COMPLEMENTARY_DATA) or {})
-        comp.update(labels)
-        transition[TransitionKey.COMPLEMENTARY_DATA] = comp
-    return transition
-
-
 def make_lcil_pre_post_processors(
     config: LcilConfig,
     dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None,
@@ -127,7 +114,7 @@ def make_lcil_pre_post_processors(
             NormalizerProcessorStep(features=features, norm_map=config.normalization_mapping, stats=dataset_stats),
         ],
         name=POLICY_PREPROCESSOR_DEFAULT_NAME,
-        to_transition=batch_to_transition_with_labels,
+        to_transition=batch_to_transition,
         to_output=transition_to_batch,
     )
     postprocessor = PolicyProcessorPipeline[PolicyAction, PolicyAction](

@@ -1,8 +1,7 @@
 """The lcil policy as a LeRobot plug-in: factory, training, save / load, bad input."""
 
+import json
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -15,10 +14,8 @@ from lerobot.policies.factory import get_policy_class, make_policy, make_policy_
 from lerobot.utils.import_utils import register_third_party_plugins
 
 from lerobot_policy_lcil.modeling_lcil import LcilPolicy, MalformedBatchError
+from train_helper import lerobot_train
 from lerobot_policy_lcil.processor_lcil import MissingTaskError, WordVectorsProcessorStep
-
-BIN = Path(sys.executable).parent
-
 
 def _policy_and_processors(root: Path, **overrides):
     """What lerobot-train builds: the policy, its processors, the dataset with the
@@ -49,34 +46,34 @@ def test_policy_type_resolves_through_lerobots_factory(tiny_dataset):
 
 def test_lerobot_train_runs_and_lowers_the_loss(tiny_dataset, tmp_path):
     out = tmp_path / "train"
-    proc = subprocess.run(
-        [
-            str(BIN / "lerobot-train"),
-            "--policy.type=lcil",
-            "--dataset.repo_id=lcil/tiny",
-            f"--dataset.root={tiny_dataset}",
-            "--dataset.video_backend=pyav",
-            "--policy.device=cpu",
-            "--policy.push_to_hub=false",
-            "--policy.optimizer_lr=1e-3",
-            "--steps=150",
-            "--batch_size=16",
-            "--num_workers=0",
-            "--log_freq=10",
-            "--save_freq=150",
-            "--seed=1",
-            "--wandb.enable=false",
-            f"--output_dir={out}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=900,
+    proc = lerobot_train(
+        tiny_dataset, out, "--policy.optimizer_lr=1e-3", "--log_freq=10", "--seed=1", steps=150, batch_size=16, timeout=900
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     losses = [float(x) for x in re.findall(r"step:\d+ .*? loss:([0-9.]+)", proc.stdout + proc.stderr)]
     assert len(losses) >= 10
     assert sum(losses[-3:]) < 0.8 * sum(losses[:3]), losses
     assert (out / "checkpoints" / "last" / "pretrained_model" / "model.safetensors").exists()
+
+
+def test_stock_resume_keeps_the_training_labels(tiny_checkpoint, tmp_path):
+    # --resume rebuilds the processors from the checkpoint with LeRobot's own batch
+    # converter; the lcil.* labels must still reach the loss.
+    import shutil
+    import subprocess
+    import sys
+
+    run = tmp_path / "train"
+    shutil.copytree(tiny_checkpoint.parents[2], run, symlinks=True)
+    config = run / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    proc = subprocess.run(
+        [str(Path(sys.executable).parent / "lerobot-train"), f"--config_path={config}", "--resume=true",
+         "--steps=24", "--save_freq=24", f"--output_dir={run}"],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    state = json.loads((run / "checkpoints" / "last" / "training_state" / "training_step.json").read_text())
+    assert state["step"] == 24
 
 
 def test_save_and_load_give_identical_actions(tiny_dataset, tmp_path):
