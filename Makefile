@@ -19,7 +19,7 @@ export HF_HUB_OFFLINE := 1
 # Headless rendering on the CPU (Mesa EGL); MUJOCO_GL=osmesa is the fallback.
 export MUJOCO_GL ?= egl
 
-.PHONY: record test bench train venv clean-venv
+.PHONY: record test bench train eval venv clean-venv
 
 venv: $(ENV)
 
@@ -40,6 +40,13 @@ record: $(ENV)
 # Train the lcil policy with stock lerobot-train (recipe: lcil/train.py, README).
 train: $(ENV)
 	$(BIN)/lcil train $(ARGS)
+
+# Evaluate on 600 novel scenes with the checkpoint make train wrote, and the expert
+# oracle on the same scenes.
+CHECKPOINT ?= outputs/train/lcil/checkpoints/last/pretrained_model
+eval: $(ENV)
+	$(BIN)/lcil eval --out outputs/eval/lcil --policy $(CHECKPOINT) $(ARGS)
+	$(BIN)/lcil eval --out outputs/eval/expert --expert --videos 0 $(ARGS)
 
 test: $(ENV)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)

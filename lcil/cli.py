@@ -99,6 +99,8 @@ def _cmd_record(args) -> int:
         vcodec=args.vcodec,
         progress=not args.quiet,
         argv="lcil " + shlex.join(sys.argv[1:]),
+        backend=args.backend,
+        ray_address=args.address,
     )
     summary = record(request)
     failed = summary.failed_subtasks
@@ -112,6 +114,8 @@ def _cmd_record(args) -> int:
     print("" if not failed else " (" + ", ".join(f"{k}: {v}" for k, v in summary.failures.items()) + ")")
     if summary.recovered:
         print(f"recovered {summary.recovered} episodes logged by an interrupted run")
+    if summary.nodes:
+        print("episodes per Ray node: " + ", ".join(f"{n}: {k}" for n, k in sorted(summary.nodes.items())))
     return 0
 
 
@@ -160,6 +164,17 @@ def _cmd_setup(args) -> int:
     from lcil.language.setup_data import setup
 
     setup(quiet=args.quiet)
+    return 0
+
+
+def _cmd_bench_ray(args) -> int:
+    from recorders.bench import bench_ray
+
+    rows = bench_ray(episodes=args.episodes, settings=_settings(args))
+    print(f"| backend | episodes | seconds | episodes/s | episodes per node |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['backend']} | {r['episodes']} | {r['seconds']} | {r['episodes_per_s']:.2f} | {r['nodes'] or '-'} |")
     return 0
 
 
@@ -282,6 +297,67 @@ def _cmd_bench_policy(args) -> int:
     return 0
 
 
+def _cmd_eval(args) -> int:
+    from lcil.evaluation.run import evaluate
+
+    if args.expert == bool(args.policy):
+        raise UsageError("give exactly one of --policy PATH or --expert")
+    if args.scenes < 2:
+        raise UsageError(f"--scenes must be at least 2 (half sorting, half kitting); got {args.scenes}")
+    if args.policy and not (Path(args.policy) / "config.json").is_file():
+        raise UsageError(f"--policy {args.policy}: no checkpoint there (expected config.json); run make train first")
+    if args.address and args.backend != "ray":
+        raise UsageError("--address needs --backend ray")
+    metrics = evaluate(
+        Path(args.out),
+        scenes=args.scenes,
+        first_seed=args.seed,
+        policy=args.policy,
+        workers=args.workers,
+        videos=args.videos,
+        progress=not args.quiet,
+        backend=args.backend,
+        ray_address=args.address,
+    )
+    o = metrics["overall"]
+    print(
+        f"task completion {o['task_completion']:.3f} (strict place; thesis-style {o['task_completion_lenient']:.3f}), "
+        f"pick {o['pick']:.3f}, place {o['place']:.3f} / strict {o['place_strict']:.3f}, attention {o['attention']:.3f}, "
+        f"detection {o['detection']:.4f}, sub-task generation {o['subtask_generation']:.3f}; report in {args.out}/report.md"
+    )
+    return 0
+
+
+def _cmd_run(args) -> int:
+    import json
+
+    from lcil.evaluation.video import write_video
+    from lcil.runner import PolicyController, run_command
+    from lcil.sampler import sample_scene
+
+    if args.expert == bool(args.policy):
+        raise UsageError("give exactly one of --policy PATH or --expert")
+    scene = sample_scene(args.seed, split="eval")
+    controller = "expert" if args.expert else PolicyController(args.policy)
+    outcome = run_command(scene, args.text, controller, record=bool(args.video))
+    summary = {
+        "seed": args.seed,
+        "scene": scene.to_dict()["objects"],
+        "command": args.text,
+        "completed": outcome.completed,
+        "failure": outcome.failure,
+        "subtasks": [
+            {"text": s.text, "success": s.success, "success_strict": s.success_strict, "steps": s.steps, "reason": s.reason}
+            for s in outcome.subtasks
+        ],
+    }
+    print(json.dumps(summary, indent=2))
+    if args.video:
+        write_video(outcome, Path(args.video))
+        print(f"video: {args.video}", file=sys.stderr)
+    return 0 if outcome.completed else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lcil", description="Language-conditioned imitation learning on LeRobot.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -296,6 +372,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--vcodec", default=None, help="video codec: h264 (default) or libsvtav1 (AV1, the default for odd image sides)"
     )
     rec.add_argument("--quiet", action="store_true", help="no progress bar")
+    rec.add_argument("--backend", default="local", choices=("local", "ray"), help="worker processes (default) or Ray tasks")
+    rec.add_argument("--address", default=None, help="Ray cluster address (with --backend ray; default: start Ray locally)")
     _add_scene_options(rec)
     rec.set_defaults(func=_cmd_record)
 
@@ -337,6 +415,27 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--device", default="cpu")
     tr.set_defaults(func=_cmd_train)
 
+    ev = sub.add_parser("eval", help="evaluate the hierarchical runner on novel sorting and kitting scenes")
+    ev.add_argument("--out", required=True, help="folder for metrics.json, report.md, plots, videos")
+    ev.add_argument("--scenes", type=int, default=600, help="scenes, half sorting, half kitting (default 600)")
+    ev.add_argument("--seed", type=int, default=0, help="first evaluation scene seed")
+    ev.add_argument("--policy", default=None, help="lcil checkpoint (pretrained_model folder)")
+    ev.add_argument("--expert", action="store_true", help="drive the FSM with the scripted expert (oracle)")
+    ev.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    ev.add_argument("--videos", type=int, default=3, help="rollout videos of the first failures")
+    ev.add_argument("--quiet", action="store_true")
+    ev.add_argument("--backend", default="local", choices=("local", "ray"))
+    ev.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
+    ev.set_defaults(func=_cmd_eval)
+
+    rn = sub.add_parser("run", help="execute one command in a sampled scene")
+    rn.add_argument("text", help='e.g. "put two blue cups and one red cup in the green bin"')
+    rn.add_argument("--seed", type=int, default=0, help="evaluation scene seed")
+    rn.add_argument("--policy", default=None)
+    rn.add_argument("--expert", action="store_true")
+    rn.add_argument("--video", default=None, help="write a rollout video (mp4) here")
+    rn.set_defaults(func=_cmd_run)
+
     bench = sub.add_parser("bench", help="benchmarks")
     bench_sub = bench.add_subparsers(dest="bench", required=True)
     br = bench_sub.add_parser("record", help="sim-only limit vs full recording throughput")
@@ -366,6 +465,10 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--object-table", default="detector", choices=("detector", "ground_truth"))
     bp.add_argument("--json", default=None)
     bp.set_defaults(func=_cmd_bench_policy)
+    bray = bench_sub.add_parser("ray", help="recording throughput: worker processes vs Ray (1 and 2 nodes)")
+    bray.add_argument("--episodes", type=int, default=60)
+    _add_scene_options(bray)
+    bray.set_defaults(func=_cmd_bench_ray)
     bl = bench_sub.add_parser("language", help="tagger accuracy and parse latency")
     bl.add_argument("--commands", type=int, default=2000)
     bl.set_defaults(func=_cmd_bench_language)

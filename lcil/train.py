@@ -103,5 +103,7 @@ def train(recipe: Recipe, dataset: Path = DATASET, output: Path = OUTPUT, device
     args = recipe.lerobot_args(copy, f"{dataset.parent.name}/{copy.name}", output, device)
     exe = Path(sys.executable).parent / "lerobot-train"
     print("lcil train: " + " ".join([exe.name, *args]), file=sys.stderr)
-    subprocess.run([str(exe), *args], check=True)
+    # One thread per process: the model is tiny, and the data workers need the cores.
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1"}
+    subprocess.run([str(exe), *args], check=True, env=env)
     return output / "checkpoints" / "last" / "pretrained_model"

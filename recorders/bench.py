@@ -205,3 +205,39 @@ def bench_expert(scenes: int = 500, workers: int = 2, first_seed: int = 0, setti
         failures=dict(failures),
         seconds=seconds,
     )
+
+
+# -- scale-out: Ray against local worker processes ------------------------------------------------
+
+
+def bench_ray(episodes: int = 60, settings: RecordSettings | None = None) -> list[dict]:
+    """Episodes/s recording the same seeds: worker processes, Ray with one local node
+    (2 CPUs), Ray with a two-node cluster on this machine (1 CPU each)."""
+    import ray
+    from ray.cluster_utils import Cluster
+
+    settings = settings or RecordSettings()
+    rows = []
+
+    def timed(name: str, **kwargs):
+        with tempfile.TemporaryDirectory(prefix="lcil-bench-ray-") as tmp:
+            t0 = time.perf_counter()
+            summary = record(
+                RecordRequest(out=Path(tmp) / "b" / "r", episodes=episodes, seed=BENCH_FIRST_SEED, workers=2, settings=settings, progress=False, **kwargs)
+            )
+            seconds = time.perf_counter() - t0
+        rows.append({"backend": name, "episodes": summary.episodes, "seconds": round(seconds, 1), "episodes_per_s": summary.episodes / seconds, "nodes": dict(summary.nodes)})
+
+    timed("local processes (2 workers)")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    timed("ray, 1 local node (2 CPUs)", backend="ray")
+    ray.shutdown()
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
+    cluster.add_node(num_cpus=1)
+    cluster.wait_for_nodes()
+    try:
+        timed("ray, 2-node cluster (1 CPU each)", backend="ray", ray_address=cluster.address)
+    finally:
+        ray.shutdown()
+        cluster.shutdown()
+    return rows

@@ -45,6 +45,8 @@ class RecordRequest:
     vcodec: str | None = None
     progress: bool = True
     argv: str = ""
+    backend: str = "local"  # "local" (worker processes) or "ray"
+    ray_address: str | None = None  # an existing Ray cluster; None starts a local Ray instance
 
     @property
     def dataset_repo_id(self) -> str:
@@ -73,6 +75,7 @@ class RunSummary:
     seconds: float = 0.0
     first_seed: int | None = None
     last_seed: int | None = None
+    nodes: Counter = field(default_factory=Counter)  # episodes recorded per Ray node
 
     @property
     def episodes(self) -> int:
@@ -208,6 +211,10 @@ def record(request: RecordRequest) -> RunSummary:
         raise RecordError(f"--workers must be at least 1; got {request.workers}")
     if request.seed is not None and request.seed < 0:
         raise RecordError(f"--seed must be a non-negative integer; got {request.seed}")
+    if request.backend not in ("local", "ray"):
+        raise RecordError(f"--backend must be 'local' or 'ray'; got {request.backend!r}")
+    if request.ray_address and request.backend != "ray":
+        raise RecordError("--address needs --backend ray")
     settings = request.settings
     _check_codec(request.vcodec, settings)
     layout = DatasetLayout.at(request.out)
@@ -343,6 +350,17 @@ def _run_blocks(layout, request, blocks, round_no, summary, bar) -> list[Path | 
         if r.exists():
             shutil.rmtree(r)
         r.parent.mkdir(parents=True, exist_ok=True)
+    if request.backend == "ray":
+        from recorders import ray_backend
+
+        try:
+            finished, per_node = ray_backend.run_blocks(
+                blocks, roots, request.settings, layout.mcap_dir, request.vcodec, on_event, request.ray_address
+            )
+        except ray_backend.RayUnavailable as exc:
+            raise RecordError(str(exc)) from exc
+        summary.nodes.update(per_node)
+        return [r if ok and complete_marker(r).exists() else None for r, ok in zip(roots, finished)]
     if len(blocks) == 1:
         record_block(blocks[0], request.settings, roots[0], layout.mcap_dir, request.vcodec, on_event)
         return roots
@@ -408,6 +426,8 @@ def _run_entry(request: RecordRequest, summary: RunSummary) -> dict:
         "failures": dict(summary.failures),
         "seconds": round(summary.seconds, 1),
         "workers": request.workers,
+        "backend": request.backend,
+        "nodes": dict(summary.nodes),
         "settings": settings_dict(request.settings),
     }
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lcil.commands import SubTask, draw_command, expand
-from lcil.object_table import SLOTS, build_table
+from lcil.object_table import SLOTS
 from lcil.objects import SceneError
 from lcil.sampler import SPLITS, SceneConfig, sample_scene
 from lcil.sim.scene import CameraConfig, TableTop
@@ -80,13 +80,8 @@ def record_command(seed: int, settings: RecordSettings, max_subtasks: int | None
             if subtask.action == "pick":
                 # Like the runner, look at the table at the start of each pick: the arm is
                 # at home then and hides nothing. The place that follows uses the same view.
-                free = sim.free_objects()
-                table, order = build_table(
-                    [o.spec.class_id for _, o in free],
-                    [o.bbox for _, o in free],
-                    [sim.action_point(i) for i, _ in free],
-                )
-                slot_of = {free[position][0]: slot for slot, position in enumerate(order)}
+                table, slot_objects = sim.object_table()
+                slot_of = {obj: slot for slot, obj in enumerate(slot_objects)}
                 held = subtask.target
             episode = _run_subtask(sim, expert, subtask, index, table, slot_of, held, labeler(subtask, rng))
             record.episodes.append(episode)

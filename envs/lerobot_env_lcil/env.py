@@ -15,7 +15,8 @@ import numpy as np
 from gymnasium import spaces
 
 from lcil.expert import ScriptedExpert
-from lcil.object_table import SLOT_FEATURES, SLOTS, build_table
+from lcil.object_table import SLOT_FEATURES, SLOTS
+from lcil.perception.evaluate import match_detection
 from lcil.objects import CUP_HEIGHT
 from lcil.sim.entities import GRIPPER_MAX_OPENING
 from lcil.sim.scene import CameraConfig, TableTop
@@ -97,19 +98,15 @@ class SubTaskEnv(gym.Env):
 
     def _object_table(self) -> tuple[np.ndarray, list[int | None]]:
         """The flat object table and, per filled slot, the scene object it shows."""
-        free = self.sim.free_objects()
-        truth, order = build_table(
-            [o.spec.class_id for _, o in free], [o.bbox for _, o in free], [self.sim.action_point(i) for i, _ in free]
-        )
-        slot_objects: list[int | None] = [free[k][0] for k in order]
-        table = truth
+        truth, truth_objects = self.sim.object_table()
+        table, slot_objects = truth, list(truth_objects)
         if self.object_table_source == "detector":
             if self._detector is None:
                 from lcil.perception.detector import ColorDetector
 
                 self._detector = ColorDetector()
             table, detections = self._detector.object_table(self.sim.render())
-            slot_objects = [_match(d, truth, slot_objects) for d in detections]
+            slot_objects = [match_detection(d, truth, truth_objects) for d in detections]
         return table.reshape(-1).astype(np.float32), slot_objects
 
     # -- stepping -------------------------------------------------------------------------------
@@ -153,15 +150,3 @@ class SubTaskEnv(gym.Env):
             self.sim.close()
             self.sim = None
 
-
-def _match(detection, truth: np.ndarray, truth_objects: list[int]) -> int | None:
-    """The ground-truth object a detection shows: same class, best box overlap."""
-    from lcil.perception.evaluate import iou
-
-    best, best_iou = None, 0.5
-    for row, obj in zip(truth, truth_objects):
-        if int(row[0]) == detection.class_id:
-            overlap = iou(tuple(row[1:5]), detection.bbox)
-            if overlap > best_iou:
-                best, best_iou = obj, overlap
-    return best

@@ -29,6 +29,17 @@ def iou(a, b) -> float:
     return inter / union if union > 0 else 0.0
 
 
+def match_detection(detection, truth: np.ndarray, truth_objects: list[int], min_iou: float = MATCH_IOU) -> int | None:
+    """The ground-truth object a detection shows: same class, best box overlap (or None)."""
+    best, best_iou = None, min_iou
+    for row, obj in zip(truth, truth_objects):
+        if int(row[0]) == detection.class_id:
+            overlap = iou(tuple(row[1:5]), detection.bbox)
+            if overlap > best_iou:
+                best, best_iou = obj, overlap
+    return best
+
+
 @dataclass
 class DetectionScore:
     objects: int = 0

@@ -25,6 +25,7 @@ from lcil.objects import (
     SceneError,
     SceneSpec,
 )
+from lcil.object_table import build_table
 from lcil.sim.entities import GRIPPER_MAX_OPENING, Arm, Bin, Cup, TableArena
 from lcil.sim.ik import ArmIK, gripper_down
 from lcil.sim.render import OffscreenRenderer
@@ -253,6 +254,14 @@ class TableTop:
         upright = c.xmat[2, 2] > math.cos(math.radians(15))
         resting = c.position[2] < 0.01
         return bool(self.cup_within_bin(cup, bin_index) and upright and resting)
+
+    def object_table(self) -> tuple[np.ndarray, list[int]]:
+        """The object table F from ground truth, and the scene object of each filled slot."""
+        free = self.free_objects()
+        table, order = build_table(
+            [o.spec.class_id for _, o in free], [o.bbox for _, o in free], [self.action_point(i) for i, _ in free]
+        )
+        return table, [free[k][0] for k in order]
 
     def free_slot(self, bin_index: int) -> int | None:
         """The free slot of the bin nearest the robot's base (the expert's choice), or

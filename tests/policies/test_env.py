@@ -64,29 +64,8 @@ def test_the_env_registers_with_gymnasium():
     assert "lerobot_env_lcil/LcilPick-v0" in gym.registry and "lerobot_env_lcil/LcilPlace-v0" in gym.registry
 
 
-def test_stock_lerobot_eval_loads_an_lcil_checkpoint(tiny_dataset, tmp_path):
-    train = subprocess.run(
-        [
-            str(BIN / "lerobot-train"),
-            "--policy.type=lcil",
-            "--dataset.repo_id=lcil/tiny",
-            f"--dataset.root={tiny_dataset}",
-            "--dataset.video_backend=pyav",
-            "--policy.device=cpu",
-            "--policy.push_to_hub=false",
-            "--steps=4",
-            "--batch_size=4",
-            "--num_workers=0",
-            "--save_freq=4",
-            "--wandb.enable=false",
-            f"--output_dir={tmp_path / 'train'}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert train.returncode == 0, train.stderr[-3000:]
-    ckpt = tmp_path / "train" / "checkpoints" / "last" / "pretrained_model"
+def test_stock_lerobot_eval_loads_an_lcil_checkpoint(tiny_checkpoint, tmp_path):
+    ckpt = tiny_checkpoint
     out = tmp_path / "eval"
     proc = subprocess.run(
         [

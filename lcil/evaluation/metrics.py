@@ -1,0 +1,143 @@
+"""Metric arithmetic (thesis 4.1.3, tables 4.1-4.3) over command outcomes.
+
+Pure: it reads :class:`lcil.runner.CommandOutcome`-shaped records, so tests can feed
+hand-made outcomes.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+
+KINDS = ("sorting", "kitting")
+METRIC_KEYS = (
+    "subtask_generation",
+    "detection",
+    "attention",
+    "pick",
+    "place",
+    "place_strict",
+    "pick_place",
+    "task_completion",
+)
+
+# Thesis table 4.1 (and 4.2/4.3 counts), the numbers to beat.
+THESIS = {
+    "sorting": {"subtask_generation": 1.000, "detection": 0.996, "attention": 0.761, "pick": 0.963, "place": 0.972, "pick_place": 0.935, "task_completion": 0.910},
+    "kitting": {"subtask_generation": 1.000, "detection": 0.998, "attention": 0.859, "pick": 0.953, "place": 0.970, "pick_place": 0.934, "task_completion": 0.913},
+    "overall": {"subtask_generation": 1.000, "detection": 0.997, "attention": 0.811, "pick": 0.958, "place": 0.971, "pick_place": 0.935, "task_completion": 0.912},
+}
+
+
+def _ratio(n: int, d: int) -> float:
+    return n / d if d else float("nan")
+
+
+def summarize(outcomes) -> dict:
+    """{sorting, kitting, overall} -> metric fractions and the counts behind them."""
+    groups = {k: [o for o in outcomes if o.kind == k] for k in KINDS}
+    groups["overall"] = list(outcomes)
+    return {name: _group(items) for name, items in groups.items()}
+
+
+def _group(outcomes) -> dict:
+    c = Counter()
+    for o in outcomes:
+        c["commands"] += 1
+        c["generation_ok"] += bool(o.subtask_generation)
+        c["objects"] += o.detection.objects
+        c["objects_detected"] += o.detection.detected
+        c["false_positives"] += o.detection.false_positives
+        later = o.detection_pick_starts
+        c["pick_start_objects"] += later.objects
+        c["pick_start_detected"] += later.detected
+        c["pick_start_false_positives"] += later.false_positives
+        c["required_subtasks"] += o.expected_subtasks
+        c["completed"] += bool(o.completed)
+        c["completed_lenient"] += bool(o.completed_lenient)
+        subs = list(o.subtasks)
+        for s in subs:
+            if s.attention_correct is not None:
+                c["attention_measured"] += 1
+                c["attention_ok"] += bool(s.attention_correct)
+                c[f"attention_measured_{s.action}"] += 1
+                c[f"attention_ok_{s.action}"] += bool(s.attention_correct)
+            c[f"{s.action}_attempted"] += 1
+            c[f"{s.action}_ok"] += bool(s.success)
+            if s.action == "place":
+                c["place_strict_ok"] += bool(s.success_strict)
+        picks = [s for s in subs if s.action == "pick"]
+        places = [s for s in subs if s.action == "place"]
+        for k, pick in enumerate(picks):
+            c["pairs_attempted"] += 1
+            place = places[k] if k < len(places) else None
+            c["pairs_ok"] += bool(pick.success and place is not None and place.success)
+            c["pairs_strict_ok"] += bool(pick.success and place is not None and place.success_strict)
+        c["required_picks"] += o.expected_subtasks // 2
+    metrics = {
+        "subtask_generation": _ratio(c["generation_ok"], c["commands"]),
+        "detection": _ratio(c["objects_detected"], c["objects"]),
+        "detection_pick_start": _ratio(c["pick_start_detected"], c["pick_start_objects"]),
+        "attention": _ratio(c["attention_ok"], c["attention_measured"]),
+        "pick": _ratio(c["pick_ok"], c["pick_attempted"]),
+        "place": _ratio(c["place_ok"], c["place_attempted"]),
+        "place_strict": _ratio(c["place_strict_ok"], c["place_attempted"]),
+        "pick_place": _ratio(c["pairs_ok"], c["pairs_attempted"]),
+        "pick_place_strict": _ratio(c["pairs_strict_ok"], c["pairs_attempted"]),
+        "task_completion": _ratio(c["completed"], c["commands"]),
+        "task_completion_lenient": _ratio(c["completed_lenient"], c["commands"]),
+        # Thesis table 4.3: correct sub-tasks over the sub-tasks the commands require.
+        "pick_completion_rate": _ratio(c["pick_ok"], c["required_picks"]),
+        "place_completion_rate": _ratio(c["place_strict_ok"], c["required_picks"]),
+        "attention_pick": _ratio(c["attention_ok_pick"], c["attention_measured_pick"]),
+        "attention_place": _ratio(c["attention_ok_place"], c["attention_measured_place"]),
+    }
+    metrics["counts"] = dict(c)
+    return metrics
+
+
+def blame(outcome) -> str:
+    """The first module that went wrong in a failed command.
+
+    Modules feed each other (thesis 4.2.2: a detection error cascades), so the
+    earliest one counts: detection, then the parser's sub-tasks, then attention,
+    then the control model's pick or place.
+    """
+    if outcome.completed:
+        return "none"
+    if outcome.detection.detected < outcome.detection.objects or outcome.detection.false_positives:
+        return "detection (first frame)"
+    if not outcome.subtask_generation:
+        return "parser (sub-task generation)"
+    failed = next((k for k, s in enumerate(outcome.subtasks) if not (s.success and s.success_strict is not False)), None)
+    # A detection slip at a pick start is the cause only if it came before the first failed
+    # sub-task (a cup knocked over by a bad place is then missed, as a consequence).
+    picks = sum(s.action == "pick" for s in outcome.subtasks[: (len(outcome.subtasks) if failed is None else failed + 1)])
+    if not all(outcome.pick_starts_clean[:picks]):
+        return "detection (pick start)"
+    failed = None if failed is None else outcome.subtasks[failed]
+    if failed is not None and failed.attention_correct is False:
+        return "attention"
+    return failure_module(outcome.failure)
+
+
+def failure_module(failure: str | None) -> str:
+    """Which module a failure belongs to, from the runner's reason text."""
+    if failure is None:
+        return "none"
+    head = failure.split(":", 1)[0]
+    if head == "parser":
+        return "parser (sub-task generation)"
+    text = failure.lower()
+    if "timed out" in text:
+        return "control: timed out"
+    if text.startswith("control: pick"):
+        return "control: pick"
+    if "not standing in the bin" in text:
+        return "control: place (cup not in the bin at the end)"
+    if text.startswith("control: place"):
+        return "control: place"
+    return head
+
+
+def taxonomy(outcomes) -> dict[str, int]:
+    return dict(Counter(blame(o) for o in outcomes if not o.completed))

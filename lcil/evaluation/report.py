@@ -1,0 +1,179 @@
+"""The evaluation report: lcil's numbers beside the thesis's tables 4.1-4.3, and plots."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from lcil.evaluation.metrics import THESIS
+
+ROWS = [
+    ("Sub-task generation", "subtask_generation"),
+    ("Object detection", "detection"),
+    ("Attention", "attention"),
+    ("Pick", "pick"),
+    ("Place (gripper over the bin at release, thesis)", "place"),
+    ("Place, strict (cup stands in the bin at the end)", "place_strict"),
+    ("Pick + place", "pick_place"),
+    ("Task completion (strict place)", "task_completion"),
+    ("Task completion (thesis place)", "task_completion_lenient"),
+]
+
+
+def _cell(x) -> str:
+    return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.3f}"
+
+
+def write_report(metrics: dict, failures: list[dict], out: Path) -> Path:
+    groups = ("sorting", "kitting", "overall")
+    lines = [
+        "# lcil evaluation",
+        "",
+        f"Controller: `{metrics['controller']}`; {metrics['scenes']} evaluation scenes from seed "
+        f"{metrics['first_seed']} (half sorting, half kitting); {metrics['seconds']:.0f} s.",
+        "",
+        "## Model performance summary (thesis table 4.1)",
+        "",
+        "| | " + " | ".join(f"{g} (lcil)" for g in groups) + " | " + " | ".join(f"{g} (thesis)" for g in groups) + " |",
+        "|---|" + "---|" * 6,
+    ]
+    for label, key in ROWS:
+        ours = [_cell(metrics[g].get(key)) for g in groups]
+        theirs = [_cell(THESIS[g].get(key.replace("_lenient", ""))) if key not in ("place_strict",) else "-" for g in groups]
+        if key == "task_completion":
+            theirs = ["-"] * 3  # the thesis judged places leniently; see the next row
+        lines.append(f"| {label} | " + " | ".join(ours) + " | " + " | ".join(theirs) + " |")
+    counts = metrics["overall"]["counts"]
+    lines += [
+        "",
+        "## Sub-task execution (thesis table 4.2)",
+        "",
+        "| | sorting | kitting | overall | thesis overall |",
+        "|---|---|---|---|---|",
+    ]
+    for label, ok, att, thesis in (
+        ("Pick", "pick_ok", "pick_attempted", "820/856 (0.958)"),
+        ("Place (thesis)", "place_ok", "place_attempted", "831/856 (0.971)"),
+        ("Place (strict)", "place_strict_ok", "place_attempted", "-"),
+        ("Pick + place (thesis)", "pairs_ok", "pairs_attempted", "800/856 (0.935)"),
+    ):
+        cells = []
+        for g in groups:
+            c = metrics[g]["counts"]
+            cells.append(f"{c.get(ok, 0)}/{c.get(att, 0)} ({_cell(c.get(ok, 0) / c[att] if c.get(att) else float('nan'))})")
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {thesis} |")
+    lines += [
+        "",
+        "## Task completion (thesis table 4.3)",
+        "",
+        "| | sorting | kitting | overall | thesis overall |",
+        "|---|---|---|---|---|",
+        "| Pick sub-task completion rate | "
+        + " | ".join(_cell(metrics[g]["pick_completion_rate"]) for g in groups)
+        + " | 567/600 (0.945) |",
+        "| Place sub-task completion rate (strict) | "
+        + " | ".join(_cell(metrics[g]["place_completion_rate"]) for g in groups)
+        + " | 576/600 (0.960) |",
+        "| Task completion rate (strict) | "
+        + " | ".join(f"{metrics[g]['counts'].get('completed', 0)}/{metrics[g]['counts'].get('commands', 0)}" for g in groups)
+        + " | 547/600 (0.912, lenient place) |",
+        "",
+        f"Detection: {counts.get('objects_detected', 0)}/{counts.get('objects', 0)} objects on first frames, "
+        f"{counts.get('false_positives', 0)} false positives; at pick starts (arm home, cups already placed) "
+        f"{counts.get('pick_start_detected', 0)}/{counts.get('pick_start_objects', 0)} objects, "
+        f"{counts.get('pick_start_false_positives', 0)} false positives. Attention on "
+        f"{counts.get('attention_measured', 0)} sub-tasks: pick {_cell(metrics['overall']['attention_pick'])}, "
+        f"place {_cell(metrics['overall']['attention_place'])} (threshold 0.95, exact set of fitting objects).",
+        "",
+        "## Failures",
+        "",
+    ]
+    if not failures:
+        lines.append("None.")
+    else:
+        lines += ["| first module to fail | commands |", "|---|---|"]
+        for module, n in sorted(metrics["failures"].items(), key=lambda kv: -kv[1]):
+            lines.append(f"| {module} | {n} |")
+        lines += ["", "Examples (all in `failures.json`; videos of the first ones in `videos/`):", ""]
+        for f in failures[:10]:
+            lines.append(f"- seed {f['seed']} ({f['kind']}) \"{f['command']}\": {f['module']}: {f['reason']}")
+    lines += ["", "Plots: `modules.png`, `attention.png`, `attention_confusion.png`.", ""]
+    path = Path(out) / "report.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def write_plots(outcomes, metrics: dict, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    keys = ["subtask_generation", "detection", "attention", "pick", "place", "pick_place", "task_completion"]
+    labels = ["sub-task\ngeneration", "detection", "attention", "pick", "place", "pick+place", "task\ncompletion"]
+    ours = [metrics["overall"][k] for k in keys]
+    thesis = [THESIS["overall"][k] for k in keys]
+    x = np.arange(len(keys))
+    fig, ax = plt.subplots(figsize=(8, 3.6), dpi=120, layout="constrained")
+    ax.bar(x - 0.2, thesis, 0.4, label="thesis", color="#bbbbbb")
+    ax.bar(x + 0.2, ours, 0.4, label="lcil", color="#3b75af")
+    ax.set_xticks(x, labels, fontsize=8)
+    ax.set_ylim(min(0.7, np.nanmin(ours + thesis) - 0.05), 1.0)
+    ax.set_ylabel("success / accuracy")
+    ax.set_title("Per-module performance (overall; lcil's task completion judges places strictly)", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.savefig(out / "modules.png")
+    plt.close(fig)
+
+    # Attention: pick vs place (thesis figure 4-8) and generic vs specific commands (4-9).
+    groups = {"pick": [], "place": [], "generic": [], "specific": []}
+    for o in outcomes:
+        generic = not any(c in o.command.split() for c in ("red", "orange", "yellow", "green", "blue", "purple"))
+        for s in o.subtasks:
+            if s.attention_correct is None:
+                continue
+            groups[s.action].append(s.attention_correct)
+            groups["generic" if generic else "specific"].append(s.attention_correct)
+    fig, ax = plt.subplots(figsize=(5, 3.2), dpi=120, layout="constrained")
+    if any(groups.values()):
+        names = list(groups)
+        vals = [np.mean(groups[n]) if groups[n] else np.nan for n in names]
+        ax.bar(names, vals, color=["#3b75af", "#3b75af", "#e07b39", "#e07b39"])
+        for k, n in enumerate(names):
+            y = 0.5 if np.isnan(vals[k]) else min(max(vals[k], 0.5), 1.0)  # inside the axes
+            ax.text(k, y + 0.005, f"n={len(groups[n])}", ha="center", fontsize=7)
+        ax.set_ylim(0.5, 1.02)
+        ax.set_ylabel("attention accuracy (threshold 0.95)")
+    else:
+        _no_attention(ax)
+    ax.set_title("Attention by sub-task and by command specificity", fontsize=9)
+    fig.savefig(out / "attention.png")
+    plt.close(fig)
+
+    # Slot-level attention confusion (target / other slot vs marked / not marked), per sub-task kind.
+    fig, axes = plt.subplots(1, 2, figsize=(6.4, 3.0), dpi=120, layout="constrained")
+    for ax, action in zip(axes, ("pick", "place")):
+        mats = [s.attention_confusion for o in outcomes for s in o.subtasks if s.action == action and s.attention_confusion]
+        ax.set_title(f"{action} (n={len(mats)} sub-tasks)", fontsize=9)
+        if not mats:
+            _no_attention(ax)
+            continue
+        m = np.sum(np.asarray(mats), axis=0)
+        rates = m / np.maximum(m.sum(axis=1, keepdims=True), 1)
+        ax.imshow(rates, cmap="Blues", vmin=0, vmax=1)
+        for i in range(2):
+            for j in range(2):
+                ax.text(j, i, f"{m[i, j]}\n({rates[i, j]:.3f})", ha="center", va="center", fontsize=8,
+                        color="white" if rates[i, j] > 0.5 else "black")
+        ax.set_xticks([0, 1], ["attended", "not attended"], fontsize=8)
+        ax.set_yticks([0, 1], ["target", "other"], fontsize=8)
+    fig.suptitle("Attention confusion over object slots (threshold 0.95)", fontsize=9)
+    fig.savefig(out / "attention_confusion.png")
+    plt.close(fig)
+
+
+def _no_attention(ax) -> None:
+    ax.text(0.5, 0.5, "no attention scores\n(the expert oracle has none)", ha="center", va="center", transform=ax.transAxes, fontsize=8)
+    ax.set_axis_off()

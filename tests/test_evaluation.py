@@ -1,0 +1,81 @@
+"""Evaluation: metric arithmetic on hand-made outcomes, and small real runs."""
+
+import json
+import math
+
+import pytest
+
+from lcil.evaluation.metrics import METRIC_KEYS, blame, summarize
+from lcil.perception.evaluate import DetectionScore
+from lcil.runner import CommandOutcome, SubTaskOutcome
+
+
+def _outcome(kind, ok_pick=(True,), ok_place=(True,), strict=(True,), attention=True, generation=True, objects=3):
+    o = CommandOutcome(seed=0, kind=kind, command="put the cup in the bin", subtask_generation=generation)
+    o.expected_subtasks = 2 * len(ok_pick)
+    o.detection = DetectionScore(objects=objects, detected=objects)
+    for p, q, r in zip(ok_pick, ok_place, strict):
+        o.subtasks.append(SubTaskOutcome("pick", "pick up the cup", attention_correct=attention, success=p))
+        o.subtasks.append(SubTaskOutcome("place", "place it in the bin", attention_correct=True, success=q, success_strict=r))
+    return o
+
+
+def test_metric_arithmetic_on_hand_made_outcomes():
+    outcomes = [
+        _outcome("sorting"),  # all good
+        _outcome("sorting", ok_pick=(True, True), ok_place=(True, True), strict=(True, False)),  # a cup fell out
+        _outcome("kitting", ok_pick=(False,), ok_place=(False,), strict=(False,), attention=False),
+        _outcome("kitting", generation=False),
+    ]
+    m = summarize(outcomes)
+    assert set(METRIC_KEYS) <= set(m["overall"]) and set(m) == {"sorting", "kitting", "overall"}
+    s, k, o = m["sorting"], m["kitting"], m["overall"]
+    assert s["task_completion"] == 0.5 and s["task_completion_lenient"] == 1.0
+    assert s["pick"] == 1.0 and s["place"] == 1.0 and s["place_strict"] == pytest.approx(2 / 3)
+    assert s["pick_place"] == 1.0 and s["pick_place_strict"] == pytest.approx(2 / 3)
+    assert k["subtask_generation"] == 0.5 and k["task_completion"] == 0.0
+    assert o["pick"] == pytest.approx(4 / 5) and o["counts"]["pick_attempted"] == 5
+    assert o["attention"] == pytest.approx(9 / 10)
+    assert o["detection"] == 1.0 and o["counts"]["objects"] == 12
+    assert o["task_completion"] == 0.25
+    assert blame(outcomes[2]) == "attention" and blame(outcomes[3]) == "parser (sub-task generation)"
+    assert blame(outcomes[0]) == "none"
+
+
+def test_blame_puts_a_detection_slip_after_a_bad_place_on_the_place():
+    # Two pairs: the first place leaves the cup lying in the bin, and the detector
+    # misses it at the second pick start; the place is the cause, not the detector.
+    o = _outcome("sorting", ok_pick=(True, True), ok_place=(True, True), strict=(False, True))
+    o.subtasks[1].reason = "place: the cup is not standing in the bin at the end (at [0.5, 0.1])"
+    o.failure = "control: " + o.subtasks[1].reason
+    o.detection_pick_starts = DetectionScore(objects=9, detected=8)
+    o.pick_starts_clean = [True, False]
+    assert blame(o) == "control: place (cup not in the bin at the end)"
+    # A slip at the first pick start comes before everything: the detector is blamed.
+    o.pick_starts_clean = [False, True]
+    assert blame(o) == "detection (pick start)"
+    m = summarize([o])["overall"]
+    assert m["detection_pick_start"] == pytest.approx(8 / 9) and m["counts"]["pick_start_false_positives"] == 0
+
+
+def test_empty_groups_are_nan_not_errors():
+    m = summarize([_outcome("sorting")])
+    assert math.isnan(m["kitting"]["pick"]) and m["kitting"]["counts"] == {}
+
+
+def test_expert_evaluation_writes_a_well_formed_report(tmp_path):
+    from lcil.evaluation.run import evaluate
+
+    metrics = evaluate(tmp_path, scenes=4, first_seed=50, policy=None, workers=1, videos=0, progress=False)
+    saved = json.loads((tmp_path / "metrics.json").read_text())
+    for group in ("sorting", "kitting", "overall"):
+        for key in METRIC_KEYS:
+            assert key in saved[group]
+            v = saved[group][key]
+            assert (isinstance(v, float) and (math.isnan(v) or 0.0 <= v <= 1.0)) or v is None
+    assert saved["overall"]["counts"]["commands"] == 4
+    assert metrics["overall"]["task_completion"] == 1.0  # the oracle
+    assert metrics["overall"]["subtask_generation"] == 1.0 and metrics["overall"]["detection"] == 1.0
+    for name in ("report.md", "modules.png", "attention.png", "attention_confusion.png", "failures.json"):
+        assert (tmp_path / name).exists(), name
+    assert "Model performance summary" in (tmp_path / "report.md").read_text()
