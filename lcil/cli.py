@@ -337,11 +337,12 @@ def _cmd_run(args) -> int:
 
     if args.expert == bool(args.policy):
         raise UsageError("give exactly one of --policy PATH or --expert")
-    scene = sample_scene(args.seed, split="eval")
+    seed = args.seed if args.seed is not None else first_satisfying_seed(args.text)
+    scene = sample_scene(seed, split="eval")
     controller = "expert" if args.expert else PolicyController(args.policy)
     outcome = run_command(scene, args.text, controller, record=bool(args.video))
     summary = {
-        "seed": args.seed,
+        "seed": seed,
         "scene": scene.to_dict()["objects"],
         "command": args.text,
         "completed": outcome.completed,
@@ -353,9 +354,35 @@ def _cmd_run(args) -> int:
     }
     print(json.dumps(summary, indent=2))
     if args.video:
-        write_video(outcome, Path(args.video))
-        print(f"video: {args.video}", file=sys.stderr)
+        if write_video(outcome, Path(args.video)) is None:
+            print("no video: nothing ran (see failure)", file=sys.stderr)
+        else:
+            print(f"video: {args.video}", file=sys.stderr)
     return 0 if outcome.completed else 1
+
+
+RUN_SEED_SEARCH = 5000
+
+
+def first_satisfying_seed(text: str) -> int:
+    """The first evaluation scene whose objects the command fits (ground truth, no sim)."""
+    from lcil.language.grammar import CommandSyntaxError
+    from lcil.language.parser import SceneObject, UnsatisfiableError, parse
+    from lcil.sampler import sample_scene
+
+    last = None
+    for seed in range(RUN_SEED_SEARCH):
+        scene = sample_scene(seed, split="eval")
+        try:
+            parse(text, [SceneObject(o.type, o.color, (o.x, o.y)) for o in scene.objects])
+        except CommandSyntaxError as exc:  # no scene helps a command that does not parse
+            raise UsageError(str(exc)) from exc
+        except UnsatisfiableError as exc:
+            last = exc
+            continue
+        print(f"lcil run: scene seed {seed} (the first evaluation scene the command fits)", file=sys.stderr)
+        return seed
+    raise UsageError(f"no evaluation scene among seeds 0-{RUN_SEED_SEARCH - 1} fits the command (last reason: {last}); pass --seed")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -430,7 +457,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     rn = sub.add_parser("run", help="execute one command in a sampled scene")
     rn.add_argument("text", help='e.g. "put two blue cups and one red cup in the green bin"')
-    rn.add_argument("--seed", type=int, default=0, help="evaluation scene seed")
+    rn.add_argument("--seed", type=int, default=None, help="evaluation scene seed (default: the first scene the command fits)")
     rn.add_argument("--policy", default=None)
     rn.add_argument("--expert", action="store_true")
     rn.add_argument("--video", default=None, help="write a rollout video (mp4) here")
