@@ -23,7 +23,7 @@ from lcil.object_table import SLOTS
 from lcil.objects import BIN_OUTER_HALF, SceneSpec
 from lcil.perception.detector import ColorDetector
 from lcil.perception.evaluate import DetectionScore, match_detection
-from lcil.sequencer import RELEASED_OPENING, Sequencer, StateRecord, Status
+from lcil.sequencer import RELEASED_OPENING, ControllerError, Sequencer, StateRecord, Status
 from lcil.sim.scene import CameraConfig, TableTop
 
 ATTENTION_THRESHOLD = 0.95  # thesis 4.1.3
@@ -90,7 +90,17 @@ class ExpertController:
 
     def start(self, subtask, observation: dict) -> None:
         target = subtask.target_in_scene
-        self.actions = (self.expert.plan_pick(target) if subtask.action == "pick" else self.expert.plan_place(target)).actions
+        if target is None:
+            # Nothing the words fit is left (a spurious detection asked for one pick too
+            # many, or an earlier place knocked the cup away): the FSM records why.
+            raise ControllerError(f"{subtask.action}: no free {subtask.type} fits '{subtask.text}'")
+        from lcil.expert import ExpertError
+
+        try:
+            plan = self.expert.plan_pick(target) if subtask.action == "pick" else self.expert.plan_place(target)
+        except ExpertError as exc:
+            raise ControllerError(f"{subtask.action}: the expert cannot plan it: {exc}") from exc
+        self.actions = plan.actions
         self.t = 0
 
     def act(self, observation: dict) -> np.ndarray:
@@ -257,14 +267,15 @@ def run_command(
         world.look()
         outcome.detection = world.detection
         world.detection = outcome.detection_pick_starts
+        truth = expand(command, scene) if isinstance(command, Command) else None
+        if truth is not None:  # known before parsing, so a parser failure still counts its sub-tasks
+            outcome.expected_subtasks = len(truth)
         try:
             steps = parse(text, scene_objects(world.table, camera))
         except ParseError as exc:
             outcome.failure = f"parser: {exc}"
             return outcome
-        if isinstance(command, Command):
-            truth = expand(command, scene)
-            outcome.expected_subtasks = len(truth)
+        if truth is not None:
             outcome.subtask_generation = [(s.action, s.type, s.color) for s in steps] == [
                 (t.action, t.phrase.type, t.phrase.color) for t in truth
             ]
@@ -365,16 +376,21 @@ class _Scorer:
             elif not sub.success and sub.reason is None:
                 sub.reason = f"pick: lifted the {self.sim.scene.objects[self.held].label}, which the words do not fit"
         else:
-            bins = sorted(self._fit_set)
-            self.places.append((sub, self.held, bins[0] if bins else None))
+            if not self._release_seen and self.held is not None and world.gripper_opening() >= RELEASED_OPENING:
+                # The machine ended the state on the step the gripper opened, before the
+                # pads had left the cup: judge the release where the gripper is now.
+                self._release_seen = True
+                tcp = self.sim.tcp_position()
+                sub.success = any(_over_bin(tcp, self.sim.scene.objects[b]) for b in self._fit_set)
+            self.places.append((sub, self.held, sorted(self._fit_set)))
             if not self._release_seen and sub.reason is None:
                 sub.reason = "place: the cup was never released"
             self.held = None
 
     def judge_places(self) -> None:
         """The strict place: after the whole command, each placed cup stands in its bin."""
-        for sub, cup, bin_index in self.places:
-            sub.success_strict = cup is not None and bin_index is not None and self.sim.cup_in_bin(cup, bin_index)
+        for sub, cup, bins in self.places:
+            sub.success_strict = cup is not None and any(self.sim.cup_in_bin(cup, b) for b in bins)
             if not sub.success_strict and sub.reason is None:
                 where = "" if cup is None else f" (at {np.round(self.sim.object_state(cup).position[:2], 3).tolist()})"
                 sub.reason = f"place: the cup is not standing in the bin at the end{where}"

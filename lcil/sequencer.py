@@ -25,6 +25,10 @@ RELEASED_OPENING = 0.058  # wider than a held cup: let go
 DEFAULT_MAX_STEPS = 150  # 15 s at 10 fps; the expert's sub-tasks take 3-6 s
 
 
+class ControllerError(RuntimeError):
+    """A controller cannot run its sub-task; the state fails with this reason."""
+
+
 class Status(enum.Enum):
     PENDING = "pending"
     RUNNING = "running"
@@ -120,7 +124,12 @@ class Sequencer:
         observation = world.observe(state.subtask, first=True)
         if self.on_start is not None:
             self.on_start(state, observation)
-        self.controller.start(state.subtask, observation)
+        try:
+            self.controller.start(state.subtask, observation)
+        except ControllerError as exc:
+            state.status = Status.FAILED
+            state.reason = str(exc)
+            return
         while state.steps < self.max_steps:
             world.step(self.controller.act(observation))
             state.steps += 1

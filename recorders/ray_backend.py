@@ -30,6 +30,10 @@ class RayUnavailable(RuntimeError):
     """Ray is not installed or the cluster cannot be reached."""
 
 
+class TaskFailed(RuntimeError):
+    """A Ray task's own code raised (as opposed to its worker or node dying)."""
+
+
 def connect(address: str | None) -> None:
     """Join the cluster at ``address``, or start a local Ray instance."""
     try:
@@ -63,7 +67,10 @@ def _record_block_task(block, settings, shard_root, log_dir, vcodec, events):
 
     from recorders.record import record_block
 
+    from recorders.record import complete_marker
+
     shard_root, log_dir = Path(shard_root), Path(log_dir)
+    complete_marker(shard_root).unlink(missing_ok=True)
     if shard_root.exists():  # a retry after a worker or node died: start the shard afresh
         shutil.rmtree(shard_root)
     node = _node_name()
@@ -77,7 +84,12 @@ def run_blocks(blocks, roots, settings, log_dir, vcodec, on_event, address=None)
     from ray.util.queue import Queue
 
     connect(address)
-    events = Queue()
+    # The queue is an actor; pinned to the driver's node so that losing a worker
+    # node cannot take the progress channel with it.
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    here = ray.get_runtime_context().get_node_id()
+    events = Queue(actor_options={"num_cpus": 0, "scheduling_strategy": NodeAffinitySchedulingStrategy(here, soft=False)})
     task = ray.remote(max_retries=MAX_RETRIES, retry_exceptions=False)(_record_block_task)
     refs = [task.remote(b, settings, str(r), str(log_dir), vcodec, events) for b, r in zip(blocks, roots)]
     pending = {ref: k for k, ref in enumerate(refs)}
@@ -90,8 +102,9 @@ def run_blocks(blocks, roots, settings, log_dir, vcodec, on_event, address=None)
             node, event = events.get_nowait()
             if event[0] == "scene":
                 seed, result = event[1], event[2]
-                if seed not in seen:  # a retried block reports its scenes again
-                    per_node[node] += result.episodes
+                if seed in seen:  # a retried block reports its scenes again
+                    continue
+                per_node[node] += result.episodes
                 seen[seed] = node
                 on_event(event)
 
@@ -103,8 +116,12 @@ def run_blocks(blocks, roots, settings, log_dir, vcodec, on_event, address=None)
             try:
                 ray.get(ref)
                 finished[k] = True
-            except (ray.exceptions.RayTaskError, ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError):
-                finished[k] = False  # every retry failed: the driver salvages the committed logs
+            except ray.exceptions.RayTaskError as exc:
+                # The task's own code raised: a bug or bad input, not a lost worker.
+                # Retrying or salvaging would only repeat it; show the remote traceback.
+                raise TaskFailed(f"recording block {k} raised on a worker:\n{exc}") from None
+            except ray.exceptions.RayError:
+                finished[k] = False  # its worker or node died every retry: the driver salvages the committed logs
     time.sleep(0.2)
     drain()
     return finished, per_node
@@ -120,5 +137,11 @@ def map_tasks(function, chunks, init_args, on_result, address=None, max_retries:
     while pending:
         done, pending = ray.wait(pending, num_returns=1)
         for ref in done:
-            for item in ray.get(ref):
+            try:
+                items = ray.get(ref)
+            except ray.exceptions.RayError as exc:
+                for other in pending:
+                    ray.cancel(other)
+                raise TaskFailed(f"an evaluation task failed after {max_retries} retries:\n{exc}") from None
+            for item in items:
                 on_result(item)

@@ -357,7 +357,7 @@ def _run_blocks(layout, request, blocks, round_no, summary, bar) -> list[Path | 
             finished, per_node = ray_backend.run_blocks(
                 blocks, roots, request.settings, layout.mcap_dir, request.vcodec, on_event, request.ray_address
             )
-        except ray_backend.RayUnavailable as exc:
+        except (ray_backend.RayUnavailable, ray_backend.TaskFailed) as exc:
             raise RecordError(str(exc)) from exc
         summary.nodes.update(per_node)
         return [r if ok and complete_marker(r).exists() else None for r, ok in zip(roots, finished)]

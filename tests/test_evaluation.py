@@ -40,6 +40,11 @@ def test_metric_arithmetic_on_hand_made_outcomes():
     assert o["task_completion"] == 0.25
     assert blame(outcomes[2]) == "attention" and blame(outcomes[3]) == "parser (sub-task generation)"
     assert blame(outcomes[0]) == "none"
+    # Table 4.3 as commands: all required picks (places, strictly) of a command succeeded.
+    assert s["counts"]["commands_picks_ok"] == 2 and s["counts"]["commands_places_ok"] == 1
+    assert k["counts"]["commands_picks_ok"] == 1  # the failed pick, and the command the parser missed (its pick ran)
+    crashed = CommandOutcome(seed=5, kind="sorting", command="put all the cups in the bin", failure="error: KeyError: 3")
+    assert blame(crashed) == "error (the runner raised)"
 
 
 def test_blame_puts_a_detection_slip_after_a_bad_place_on_the_place():

@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lcil.sequencer import DONE_PHASE, Sequencer, Status
+from lcil.sequencer import DONE_PHASE, ControllerError, Sequencer, Status
 
 
 @dataclass
@@ -91,3 +91,23 @@ def test_done_phase_alone_is_not_enough_for_a_place():
     result = Sequencer([Step("place")], HoldingController(rate=0.5), max_steps=10).run(FakeWorld())
     assert result.failure is not None and result.failure.steps == 10
     assert result.failure.final_phase >= DONE_PHASE
+
+
+class RefusingController(ScriptedController):
+    """Cannot start its second sub-task (e.g. nothing the words fit is left)."""
+
+    def start(self, subtask, observation):
+        if len(self.started) == 1:
+            self.started.append(subtask.action)
+            raise ControllerError("place: no free bin fits 'place it in the red bin'")
+        super().start(subtask, observation)
+
+
+def test_a_controller_that_cannot_start_fails_the_state_with_its_reason():
+    subs = [Step("pick"), Step("place"), Step("pick")]
+    ends = []
+    result = Sequencer(subs, RefusingController(), max_steps=20, on_end=lambda s, w: ends.append(s.index)).run(FakeWorld())
+    assert [s.status for s in result.states] == [Status.DONE, Status.FAILED, Status.PENDING]
+    assert result.failure.index == 1 and result.failure.steps == 0
+    assert result.failure.reason == "place: no free bin fits 'place it in the red bin'"
+    assert ends == [0, 1]  # the failed state is still closed by on_end

@@ -73,6 +73,11 @@ def _group(outcomes) -> dict:
             c["pairs_ok"] += bool(pick.success and place is not None and place.success)
             c["pairs_strict_ok"] += bool(pick.success and place is not None and place.success_strict)
         c["required_picks"] += o.expected_subtasks // 2
+        # Thesis table 4.3 prints its rates as commands (x/300): every required pick
+        # (or place) of the command succeeded.
+        need = o.expected_subtasks // 2
+        c["commands_picks_ok"] += bool(need and sum(bool(p.success) for p in picks) == need)
+        c["commands_places_ok"] += bool(need and sum(bool(q.success_strict) for q in places) == need)
     metrics = {
         "subtask_generation": _ratio(c["generation_ok"], c["commands"]),
         "detection": _ratio(c["objects_detected"], c["objects"]),
@@ -104,6 +109,8 @@ def blame(outcome) -> str:
     """
     if outcome.completed:
         return "none"
+    if outcome.failure and outcome.failure.startswith("error:"):
+        return "error (the runner raised)"
     if outcome.detection.detected < outcome.detection.objects or outcome.detection.false_positives:
         return "detection (first frame)"
     if not outcome.subtask_generation:

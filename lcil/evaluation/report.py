@@ -69,15 +69,24 @@ def write_report(metrics: dict, failures: list[dict], out: Path) -> Path:
         "",
         "| | sorting | kitting | overall | thesis overall |",
         "|---|---|---|---|---|",
-        "| Pick sub-task completion rate | "
-        + " | ".join(_cell(metrics[g]["pick_completion_rate"]) for g in groups)
+        "| Pick sub-task completion rate (commands) | "
+        + " | ".join(_count(metrics[g]["counts"], "commands_picks_ok", "commands") for g in groups)
         + " | 567/600 (0.945) |",
-        "| Place sub-task completion rate (strict) | "
-        + " | ".join(_cell(metrics[g]["place_completion_rate"]) for g in groups)
+        "| Place sub-task completion rate (commands, strict) | "
+        + " | ".join(_count(metrics[g]["counts"], "commands_places_ok", "commands") for g in groups)
         + " | 576/600 (0.960) |",
+        "| Pick completion per required pick (thesis's formula) | "
+        + " | ".join(_cell(metrics[g]["pick_completion_rate"]) for g in groups)
+        + " | - |",
+        "| Place completion per required place (strict) | "
+        + " | ".join(_cell(metrics[g]["place_completion_rate"]) for g in groups)
+        + " | - |",
         "| Task completion rate (strict) | "
-        + " | ".join(f"{metrics[g]['counts'].get('completed', 0)}/{metrics[g]['counts'].get('commands', 0)}" for g in groups)
+        + " | ".join(_count(metrics[g]["counts"], "completed", "commands") for g in groups)
         + " | 547/600 (0.912, lenient place) |",
+        "",
+        "A place is attempted only after a successful pick (the machine stops at a failed "
+        "sub-task), so lcil's place rates are over attempted places; the thesis scored every pair.",
         "",
         f"Detection: {counts.get('objects_detected', 0)}/{counts.get('objects', 0)} objects on first frames, "
         f"{counts.get('false_positives', 0)} false positives; at pick starts (arm home, cups already placed) "
@@ -102,6 +111,11 @@ def write_report(metrics: dict, failures: list[dict], out: Path) -> Path:
     path = Path(out) / "report.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def _count(counts: dict, ok: str, total: str) -> str:
+    n, d = counts.get(ok, 0), counts.get(total, 0)
+    return f"{n}/{d} ({_cell(n / d if d else float('nan'))})"
 
 
 def write_plots(outcomes, metrics: dict, out: Path) -> None:
@@ -142,9 +156,9 @@ def write_plots(outcomes, metrics: dict, out: Path) -> None:
         vals = [np.mean(groups[n]) if groups[n] else np.nan for n in names]
         ax.bar(names, vals, color=["#3b75af", "#3b75af", "#e07b39", "#e07b39"])
         for k, n in enumerate(names):
-            y = 0.5 if np.isnan(vals[k]) else min(max(vals[k], 0.5), 1.0)  # inside the axes
+            y = 0.0 if np.isnan(vals[k]) else min(vals[k], 1.0)  # inside the axes
             ax.text(k, y + 0.005, f"n={len(groups[n])}", ha="center", fontsize=7)
-        ax.set_ylim(0.5, 1.02)
+        ax.set_ylim(0.0, 1.05)
         ax.set_ylabel("attention accuracy (threshold 0.95)")
     else:
         _no_attention(ax)

@@ -39,13 +39,14 @@ def command_for(seed: int, kind: str):
 _CONTROLLER = None
 
 
-def _init_worker(policy: str | None) -> None:
+def _init_worker(policy: str | None, one_thread: bool = True) -> None:
     global _CONTROLLER
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     if policy:
-        import torch
+        if one_thread:  # one process per core
+            import torch
 
-        torch.set_num_threads(1)  # one process per core
+            torch.set_num_threads(1)
         from lcil.runner import PolicyController
 
         _CONTROLLER = PolicyController(policy)
@@ -58,7 +59,15 @@ def _run_one(job: tuple[int, str, bool]):
 
     seed, kind, record = job
     scene, command = command_for(seed, kind)
-    return run_command(scene, command, _CONTROLLER, record=record, kind=kind)
+    try:
+        return run_command(scene, command, _CONTROLLER, record=record, kind=kind)
+    except Exception as exc:  # one broken scene must not cost the other 599: record it, loudly
+        import traceback
+
+        from lcil.runner import CommandOutcome
+
+        print(f"lcil eval: scene {seed} raised:\n{traceback.format_exc()}", file=sys.stderr)
+        return CommandOutcome(seed, kind, command.text, failure=f"error: {type(exc).__name__}: {exc}")
 
 
 def _run_chunk(jobs, policy):
@@ -98,7 +107,7 @@ def evaluate(
         chunks = [jobs[k : k + size] for k in range(0, len(jobs), size)]
         ray_backend.map_tasks(_run_chunk, chunks, (policy,), collect, address=ray_address)
     elif workers <= 1:
-        _init_worker(policy)
+        _init_worker(policy, one_thread=False)
         for job in jobs:
             outcomes.append(_run_one(job))
             bar.update()
