@@ -276,10 +276,17 @@ def _cmd_train(args) -> int:
     return 0
 
 
+def _require_checkpoint(path: str, flag: str) -> None:
+    if not (Path(path) / "config.json").is_file():
+        raise UsageError(f"{flag} {path}: no checkpoint there (expected config.json); run make train first")
+
+
 def _cmd_bench_policy(args) -> int:
     import json
 
     from lcil.policy_bench import evaluate, select_action_latency
+
+    _require_checkpoint(args.checkpoint, "--checkpoint")
 
     results = {}
     for task in args.tasks.split(","):
@@ -304,8 +311,8 @@ def _cmd_eval(args) -> int:
         raise UsageError("give exactly one of --policy PATH or --expert")
     if args.scenes < 2:
         raise UsageError(f"--scenes must be at least 2 (half sorting, half kitting); got {args.scenes}")
-    if args.policy and not (Path(args.policy) / "config.json").is_file():
-        raise UsageError(f"--policy {args.policy}: no checkpoint there (expected config.json); run make train first")
+    if args.policy:
+        _require_checkpoint(args.policy, "--policy")
     if args.address and args.backend != "ray":
         raise UsageError("--address needs --backend ray")
     metrics = evaluate(
@@ -337,6 +344,8 @@ def _cmd_run(args) -> int:
 
     if args.expert == bool(args.policy):
         raise UsageError("give exactly one of --policy PATH or --expert")
+    if args.policy:
+        _require_checkpoint(args.policy, "--policy")
     seed = args.seed if args.seed is not None else first_satisfying_seed(args.text)
     scene = sample_scene(seed, split="eval")
     controller = "expert" if args.expert else PolicyController(args.policy)

@@ -37,8 +37,10 @@ def test_run_reports_a_command_the_chosen_scene_cannot_satisfy(capsys):
     assert out["failure"].startswith("parser:") and out["subtasks"] == []
 
 
-def test_run_refuses_bad_usage_with_exit_2(capsys):
+def test_run_refuses_bad_usage_with_exit_2(tmp_path, capsys):
     assert main(["run", "put the the cup", "--expert"]) == 2
     assert "error" in capsys.readouterr().err
     assert main(["run", COMMAND]) == 2  # neither --policy nor --expert
     assert "exactly one of --policy PATH or --expert" in capsys.readouterr().err
+    assert main(["run", COMMAND, "--policy", str(tmp_path)]) == 2
+    assert "no checkpoint there" in capsys.readouterr().err
