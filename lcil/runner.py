@@ -347,9 +347,11 @@ class _Scorer:
             sub.attention_targets = int(mask.sum())
             marked = np.asarray(attention)[: len(mask)] >= ATTENTION_THRESHOLD
             sub.attention_correct = bool(np.array_equal(marked, mask))
+            n = len(self.world.slot_objects)  # filled slots only: empty padding is not a decision
+            m, k = mask[:n], marked[:n]
             sub.attention_confusion = [
-                [int((mask & marked).sum()), int((mask & ~marked).sum())],
-                [int((~mask & marked).sum()), int((~mask & ~marked).sum())],
+                [int((m & k).sum()), int((m & ~k).sum())],
+                [int((~m & k).sum()), int((~m & ~k).sum())],
             ]
         if step.action != "place" or self._release_seen or self.held is None:
             return

@@ -183,7 +183,7 @@ def write_plots(outcomes, metrics: dict, out: Path) -> None:
                         color="white" if rates[i, j] > 0.5 else "black")
         ax.set_xticks([0, 1], ["attended", "not attended"], fontsize=8)
         ax.set_yticks([0, 1], ["target", "other"], fontsize=8)
-    fig.suptitle("Attention confusion over object slots (threshold 0.95)", fontsize=9)
+    fig.suptitle("Attention confusion over the detected objects' slots (threshold 0.95)", fontsize=9)
     fig.savefig(out / "attention_confusion.png")
     plt.close(fig)
 

@@ -138,8 +138,10 @@ def evaluate(
 
     write_plots(outcomes, metrics, out)
     write_report(metrics, failures, out)
+    for stale in (out / "videos").glob("failure-*.mp4"):  # an earlier run's videos would not match this report
+        stale.unlink()
     if videos and failures:
-        _init_worker(policy)
+        _init_worker(policy, one_thread=False)
         from lcil.evaluation.video import write_video
 
         for f in failures[:videos]:
