@@ -281,6 +281,14 @@ def _require_checkpoint(path: str, flag: str) -> None:
         raise UsageError(f"{flag} {path}: no checkpoint there (expected config.json); run make train first")
 
 
+def _check_controller(args) -> None:
+    """``--policy PATH`` or ``--expert``, exactly one, and the checkpoint must be there."""
+    if args.expert == bool(args.policy):
+        raise UsageError("give exactly one of --policy PATH or --expert")
+    if args.policy:
+        _require_checkpoint(args.policy, "--policy")
+
+
 def _cmd_bench_policy(args) -> int:
     import json
 
@@ -307,12 +315,9 @@ def _cmd_bench_policy(args) -> int:
 def _cmd_eval(args) -> int:
     from lcil.evaluation.run import evaluate
 
-    if args.expert == bool(args.policy):
-        raise UsageError("give exactly one of --policy PATH or --expert")
+    _check_controller(args)
     if args.scenes < 2:
         raise UsageError(f"--scenes must be at least 2 (half sorting, half kitting); got {args.scenes}")
-    if args.policy:
-        _require_checkpoint(args.policy, "--policy")
     if args.address and args.backend != "ray":
         raise UsageError("--address needs --backend ray")
     metrics = evaluate(
@@ -342,10 +347,7 @@ def _cmd_run(args) -> int:
     from lcil.runner import PolicyController, run_command
     from lcil.sampler import sample_scene
 
-    if args.expert == bool(args.policy):
-        raise UsageError("give exactly one of --policy PATH or --expert")
-    if args.policy:
-        _require_checkpoint(args.policy, "--policy")
+    _check_controller(args)
     seed = args.seed if args.seed is not None else first_satisfying_seed(args.text)
     scene = sample_scene(seed, split="eval")
     controller = "expert" if args.expert else PolicyController(args.policy)
@@ -376,14 +378,14 @@ RUN_SEED_SEARCH = 5000
 def first_satisfying_seed(text: str) -> int:
     """The first evaluation scene whose objects the command fits (ground truth, no sim)."""
     from lcil.language.grammar import CommandSyntaxError
-    from lcil.language.parser import SceneObject, UnsatisfiableError, parse
+    from lcil.language.parser import UnsatisfiableError, parse, spec_objects
     from lcil.sampler import sample_scene
 
     last = None
     for seed in range(RUN_SEED_SEARCH):
         scene = sample_scene(seed, split="eval")
         try:
-            parse(text, [SceneObject(o.type, o.color, (o.x, o.y)) for o in scene.objects])
+            parse(text, spec_objects(scene))
         except CommandSyntaxError as exc:  # no scene helps a command that does not parse
             raise UsageError(str(exc)) from exc
         except UnsatisfiableError as exc:

@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from lcil.runner import ATTENTION_THRESHOLD
+
 
 @dataclass
 class SubTaskScore:
@@ -81,7 +83,7 @@ def evaluate(checkpoint: str, task: str = "LcilPick-v0", episodes: int = 200, fi
                 with torch.inference_mode():
                     action = post(policy.select_action(pre(x)))
                 if step == 0:
-                    attention = policy.last_attention.cpu().numpy() >= 0.95
+                    attention = policy.last_attention.cpu().numpy() >= ATTENTION_THRESHOLD
                     selected = policy.selected_slot.cpu().numpy()
                 obs, _, terminated, truncated, info = vec.step(action.cpu().numpy())
                 finished = (terminated | truncated) & ~done

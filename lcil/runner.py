@@ -20,10 +20,11 @@ import numpy as np
 from lcil.commands import HOME_XY, Command, expand
 from lcil.language.parser import ParseError, SceneObject, parse
 from lcil.object_table import SLOTS
-from lcil.objects import BIN_OUTER_HALF, SceneSpec
+from lcil.objects import SceneSpec
 from lcil.perception.detector import ColorDetector
 from lcil.perception.evaluate import DetectionScore, match_detection
-from lcil.sequencer import RELEASED_OPENING, ControllerError, Sequencer, StateRecord, Status
+from lcil.sampler import point_to_bin_distance
+from lcil.sequencer import RELEASED_OPENING, ControllerError, Sequencer, StateRecord
 from lcil.sim.scene import CameraConfig, TableTop
 
 ATTENTION_THRESHOLD = 0.95  # thesis 4.1.3
@@ -308,9 +309,12 @@ class _Scorer:
     """FSM hooks that judge each sub-task against the simulator's ground truth."""
 
     def __init__(self, sim: TableTop, world: SimWorld, controller, outcome: CommandOutcome):
+        from lcil.expert import ScriptedExpert
+
         self.sim, self.world, self.ctrl, self.outcome = sim, world, controller, outcome
+        self.checks = ScriptedExpert(sim)  # its physical success checks, whoever drives
         self.held: int | None = None  # the cup the last pick lifted
-        self.places: list[tuple[SubTaskOutcome, int | None, int | None]] = []  # outcome, cup, bin
+        self.places: list[tuple[SubTaskOutcome, int | None, list[int]]] = []  # outcome, cup, bins the words fit
         self._release_seen = False
 
     def _fits(self, step: RunStep) -> list[int]:
@@ -356,10 +360,13 @@ class _Scorer:
         if step.action != "place" or self._release_seen or self.held is None:
             return
         if world.gripper_opening() >= RELEASED_OPENING and not self.sim.cup_touches_pads(self.held):
-            # The thesis's place: the gripper is over the right bin when it lets go.
-            self._release_seen = True
-            tcp = self.sim.tcp_position()
-            self.outcome.subtasks[-1].success = any(_over_bin(tcp, self.sim.scene.objects[b]) for b in self._fit_set)
+            self._judge_release(self.outcome.subtasks[-1])
+
+    def _judge_release(self, sub: SubTaskOutcome) -> None:
+        """The thesis's place: the gripper is over a bin the words fit when it lets go."""
+        self._release_seen = True
+        x, y, _ = self.sim.tcp_position()
+        sub.success = any(point_to_bin_distance(x, y, self.sim.scene.objects[b]) == 0.0 for b in self._fit_set)
 
     def end(self, state: StateRecord, world) -> None:
         sub = self.outcome.subtasks[-1]
@@ -369,8 +376,7 @@ class _Scorer:
         if step.action == "pick":
             self.held = None
             for cup in self.sim.scene.cups:
-                c = self.sim.object_state(cup)
-                if c.position[2] > 0.04 and len(self.sim.cup_touches_pads(cup)) == 2:
+                if self.checks.pick_failure(cup) is None:  # the recorder's check: lifted, between both pads
                     self.held = cup
             sub.success = self.held is not None and self.held in self._fit_set
             if self.held is None and sub.reason is None:
@@ -381,9 +387,7 @@ class _Scorer:
             if not self._release_seen and self.held is not None and world.gripper_opening() >= RELEASED_OPENING:
                 # The machine ended the state on the step the gripper opened, before the
                 # pads had left the cup: judge the release where the gripper is now.
-                self._release_seen = True
-                tcp = self.sim.tcp_position()
-                sub.success = any(_over_bin(tcp, self.sim.scene.objects[b]) for b in self._fit_set)
+                self._judge_release(sub)
             self.places.append((sub, self.held, sorted(self._fit_set)))
             if not self._release_seen and sub.reason is None:
                 sub.reason = "place: the cup was never released"
@@ -397,8 +401,3 @@ class _Scorer:
                 where = "" if cup is None else f" (at {np.round(self.sim.object_state(cup).position[:2], 3).tolist()})"
                 sub.reason = f"place: the cup is not standing in the bin at the end{where}"
 
-
-def _over_bin(tcp: np.ndarray, b) -> bool:
-    c, s = math.cos(b.yaw), math.sin(b.yaw)
-    dx, dy = tcp[0] - b.x, tcp[1] - b.y
-    return max(abs(c * dx + s * dy), abs(-s * dx + c * dy)) <= BIN_OUTER_HALF

@@ -95,11 +95,11 @@ def state_only_copy(root: Path) -> Path:
     return copy
 
 
-def train(recipe: Recipe, dataset: Path = DATASET, output: Path = OUTPUT, device: str = "cpu", resume_output: bool = False) -> Path:
+def train(recipe: Recipe, dataset: Path = DATASET, output: Path = OUTPUT, device: str = "cpu") -> Path:
+    if output.exists():  # before recording or copying anything
+        raise RuntimeError(f"{output} exists; move it away or pass --output to train into another folder")
     ensure_episodes(dataset, recipe.episodes, workers=os.cpu_count() or 1)
     copy = state_only_copy(dataset)
-    if output.exists() and not resume_output:
-        raise RuntimeError(f"{output} exists; move it away or pass --output to train into another folder")
     args = recipe.lerobot_args(copy, f"{dataset.parent.name}/{copy.name}", output, device)
     exe = Path(sys.executable).parent / "lerobot-train"
     print("lcil train: " + " ".join([exe.name, *args]), file=sys.stderr)

@@ -5,7 +5,7 @@ import json
 import av
 
 from lcil.cli import first_satisfying_seed, main
-from lcil.language.parser import SceneObject, parse
+from lcil.language.parser import parse, spec_objects
 from lcil.sampler import sample_scene
 
 COMMAND = "put all the red cups in the blue bin"
@@ -14,7 +14,7 @@ COMMAND = "put all the red cups in the blue bin"
 def test_run_finds_a_fitting_scene_and_writes_a_captioned_video(tmp_path, capsys):
     seed = first_satisfying_seed(COMMAND)
     scene = sample_scene(seed, split="eval")
-    steps = parse(COMMAND, [SceneObject(o.type, o.color, (o.x, o.y)) for o in scene.objects])
+    steps = parse(COMMAND, spec_objects(scene))
     video = tmp_path / "run.mp4"
     assert main(["run", COMMAND, "--expert", "--video", str(video)]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from lcil.evaluation.metrics import THESIS
+from lcil.runner import ATTENTION_THRESHOLD
 
 ROWS = [
     ("Sub-task generation", "subtask_generation"),
@@ -93,7 +94,7 @@ def write_report(metrics: dict, failures: list[dict], out: Path) -> Path:
         f"{counts.get('pick_start_detected', 0)}/{counts.get('pick_start_objects', 0)} objects, "
         f"{counts.get('pick_start_false_positives', 0)} false positives. Attention on "
         f"{counts.get('attention_measured', 0)} sub-tasks: pick {_cell(metrics['overall']['attention_pick'])}, "
-        f"place {_cell(metrics['overall']['attention_place'])} (threshold 0.95, exact set of fitting objects).",
+        f"place {_cell(metrics['overall']['attention_place'])} (threshold {ATTENTION_THRESHOLD}, exact set of fitting objects).",
         "",
         "## Failures",
         "",
@@ -159,7 +160,7 @@ def write_plots(outcomes, metrics: dict, out: Path) -> None:
             y = 0.0 if np.isnan(vals[k]) else min(vals[k], 1.0)  # inside the axes
             ax.text(k, y + 0.005, f"n={len(groups[n])}", ha="center", fontsize=7)
         ax.set_ylim(0.0, 1.05)
-        ax.set_ylabel("attention accuracy (threshold 0.95)")
+        ax.set_ylabel(f"attention accuracy (threshold {ATTENTION_THRESHOLD})")
     else:
         _no_attention(ax)
     ax.set_title("Attention by sub-task and by command specificity", fontsize=9)
@@ -183,7 +184,7 @@ def write_plots(outcomes, metrics: dict, out: Path) -> None:
                         color="white" if rates[i, j] > 0.5 else "black")
         ax.set_xticks([0, 1], ["attended", "not attended"], fontsize=8)
         ax.set_yticks([0, 1], ["target", "other"], fontsize=8)
-    fig.suptitle("Attention confusion over the detected objects' slots (threshold 0.95)", fontsize=9)
+    fig.suptitle(f"Attention confusion over the detected objects' slots (threshold {ATTENTION_THRESHOLD})", fontsize=9)
     fig.savefig(out / "attention_confusion.png")
     plt.close(fig)
 

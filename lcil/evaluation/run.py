@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lcil.commands import satisfiable_commands
+from lcil.commands import draw_command
 from lcil.evaluation.metrics import METRIC_KEYS, summarize, taxonomy, blame
 from lcil.sampler import SPLITS, sample_scene
 
@@ -32,8 +32,7 @@ def scene_plan(scenes: int, first_seed: int = 0) -> list[tuple[int, str]]:
 def command_for(seed: int, kind: str):
     scene = sample_scene(seed, split="eval")
     rng = np.random.default_rng(np.random.SeedSequence([seed, SPLITS["eval"], 2]))
-    options = satisfiable_commands(scene, kind)
-    return scene, options[int(rng.integers(len(options)))]
+    return scene, draw_command(scene, rng, kind)
 
 
 _CONTROLLER = None

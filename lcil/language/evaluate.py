@@ -64,18 +64,16 @@ def tag_accuracy_table(n: int = 2000) -> str:
 
 def parse_latency(n: int = 2000, seed: int = 0, repeats: int = 3) -> dict[str, float]:
     """Milliseconds per ``parse`` call on generated commands in sampled scenes (after load)."""
-    from lcil.commands import satisfiable_commands
-    from lcil.language.parser import SceneObject, parse
+    from lcil.commands import draw_command
+    from lcil.language.parser import parse, spec_objects
     from lcil.sampler import sample_scene
 
     rng = np.random.default_rng(seed)
     cases = []
     for k in range(n):
         scene = sample_scene(10_000 + k % 200)
-        options = satisfiable_commands(scene, ("sorting", "kitting")[k % 2])
-        command = options[int(rng.integers(len(options)))]
-        objects = [SceneObject(o.type, o.color, (o.x, o.y)) for o in scene.objects]
-        cases.append((G.surface(G.command_wording(command, rng)), objects))
+        command = draw_command(scene, rng, ("sorting", "kitting")[k % 2])
+        cases.append((G.surface(G.command_wording(command, rng)), spec_objects(scene)))
     parse(*cases[0])  # load the tagger and the chunker
     times = np.empty((repeats, len(cases)))
     for r in range(repeats):

@@ -46,6 +46,11 @@ class SceneObject:
     xy: tuple[float, float] | None = None
 
 
+def spec_objects(scene) -> list[SceneObject]:
+    """The parser's view of a sampled scene (``lcil.objects.SceneSpec``): its ground truth."""
+    return [SceneObject(o.type, o.color, (o.x, o.y)) for o in scene.objects]
+
+
 def load_scene(data: dict | str | Path) -> list[SceneObject]:
     """Scene objects from a scene description (dict, JSON text or a JSON file)."""
     if isinstance(data, Path) or (isinstance(data, str) and not data.lstrip().startswith("{")):

@@ -9,10 +9,10 @@ from lcil.language.parser import (
     CommandSyntaxError,
     ParseError,
     SceneFileError,
-    SceneObject,
     UnsatisfiableError,
     load_scene,
     parse,
+    spec_objects,
 )
 from lcil.sampler import sample_scene
 
@@ -141,10 +141,6 @@ def test_bad_scene_descriptions(scene, message):
         load_scene(scene)
 
 
-def _as_parser_scene(scene):
-    return [SceneObject(o.type, o.color, (o.x, o.y)) for o in scene.objects]
-
-
 def _expected(command, scene):
     return [(s.action, s.phrase.type, s.phrase.color, s.target, s.matches) for s in expand(command, scene)]
 
@@ -157,7 +153,7 @@ def _got(text, objects):
 def test_generated_commands_parse_to_their_known_expansions(seed):
     """Every sorting and kitting command the scene allows, canonical and reworded."""
     scene = sample_scene(seed)
-    objects = _as_parser_scene(scene)
+    objects = spec_objects(scene)
     rng = np.random.default_rng(seed)
     for kind in ("sorting", "kitting"):
         for command in satisfiable_commands(scene, kind):
@@ -170,7 +166,7 @@ def test_generated_commands_parse_to_their_known_expansions(seed):
 @pytest.mark.parametrize("seed", range(40))
 def test_sub_task_wordings_parse_to_the_sub_task(seed):
     scene = sample_scene(seed)
-    objects = _as_parser_scene(scene)
+    objects = spec_objects(scene)
     rng = np.random.default_rng(seed)
     command = satisfiable_commands(scene, "kitting")[0]
     for sub in expand(command, scene)[:2]:

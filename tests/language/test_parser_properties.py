@@ -7,10 +7,10 @@ from hypothesis import strategies as st
 from lcil.commands import satisfiable_commands
 from lcil.language import generator as G
 from lcil.language import vocabulary as V
-from lcil.language.parser import ParseError, SceneObject, SubTaskSpec, parse
+from lcil.language.parser import ParseError, SceneObject, SubTaskSpec, parse, spec_objects
 from lcil.sampler import sample_scene
 
-SCENES = [[SceneObject(o.type, o.color, (o.x, o.y)) for o in sample_scene(s).objects] for s in range(8)]
+SCENES = [spec_objects(sample_scene(s)) for s in range(8)]
 SCENES.append([SceneObject("cup", "red"), SceneObject("bin", None)])  # no positions, a colourless bin
 WORDS = sorted(set(V.TAGS) | {"then", "please", "the", "cup", "bin", "xyzzy", "7", "100", "Red", ".", ","})
 
