@@ -517,11 +517,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     from lcil.objects import SceneError
+    from lcil.train import TrainError
     from recorders.layout import RecordError
 
     try:
         return args.func(args)
-    except (UsageError, SceneError, RecordError) as exc:
+    except (UsageError, SceneError, RecordError, TrainError) as exc:
         print(f"lcil {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

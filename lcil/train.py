@@ -57,6 +57,10 @@ class Recipe:
         ]
 
 
+class TrainError(RuntimeError):
+    """The recipe cannot run (or lerobot-train failed); the message says why."""
+
+
 def _episodes(root: Path) -> int:
     info = root / "meta" / "info.json"
     return int(json.loads(info.read_text())["total_episodes"]) if info.is_file() else 0
@@ -97,7 +101,7 @@ def state_only_copy(root: Path) -> Path:
 
 def train(recipe: Recipe, dataset: Path = DATASET, output: Path = OUTPUT, device: str = "cpu") -> Path:
     if output.exists():  # before recording or copying anything
-        raise RuntimeError(f"{output} exists; move it away or pass --output to train into another folder")
+        raise TrainError(f"{output} exists; move it away or pass --output to train into another folder")
     ensure_episodes(dataset, recipe.episodes, workers=os.cpu_count() or 1)
     copy = state_only_copy(dataset)
     args = recipe.lerobot_args(copy, f"{dataset.parent.name}/{copy.name}", output, device)
@@ -105,5 +109,7 @@ def train(recipe: Recipe, dataset: Path = DATASET, output: Path = OUTPUT, device
     print("lcil train: " + " ".join([exe.name, *args]), file=sys.stderr)
     # One thread per process: the model is tiny, and the data workers need the cores.
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1"}
-    subprocess.run([str(exe), *args], check=True, env=env)
+    rc = subprocess.run([str(exe), *args], env=env).returncode
+    if rc != 0:
+        raise TrainError(f"lerobot-train exited with status {rc} (its log is above)")
     return output / "checkpoints" / "last" / "pretrained_model"
