@@ -85,8 +85,23 @@ def decode_class(cid: int) -> tuple[str, str] | None:
     return OBJECT_TYPES[t], COLOR_NAMES[c]
 
 
+class Coloured:
+    """What a ``type`` + ``color`` object (scene object, detection) says about itself."""
+
+    type: str
+    color: str
+
+    @property
+    def class_id(self) -> int:
+        return class_id(self.type, self.color)
+
+    @property
+    def label(self) -> str:
+        return f"{self.color} {self.type}"
+
+
 @dataclass(frozen=True)
-class ObjectSpec:
+class ObjectSpec(Coloured):
     """One object on the table: its type, colour and planar pose (x, y, yaw)."""
 
     type: str
@@ -97,14 +112,6 @@ class ObjectSpec:
 
     def __post_init__(self) -> None:
         class_id(self.type, self.color)  # validates type and colour
-
-    @property
-    def class_id(self) -> int:
-        return class_id(self.type, self.color)
-
-    @property
-    def label(self) -> str:
-        return f"{self.color} {self.type}"
 
     def bin_slot_xy(self, slot: int) -> tuple[float, float]:
         """World xy of slot 0..3 of this bin (2 x 2 grid in the bin's frame)."""

@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from lcil.object_table import build_table
-from lcil.objects import BIN_OUTER_HALF, BIN_SLOT_OFFSET, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, class_id
+from lcil.objects import BIN_OUTER_HALF, BIN_SLOT_OFFSET, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, Coloured
 
 # OpenCV hue (0-180) bands around the palette's rendered hues (measured: red 0,
 # orange 18, yellow 30, green 66, blue 113, purple 139); boundaries half-way.
@@ -49,20 +49,12 @@ class DetectorInputError(ValueError):
 
 
 @dataclass(frozen=True)
-class Detection:
+class Detection(Coloured):
     type: str  # "cup" | "bin"
     color: str
     bbox: tuple[float, float, float, float]  # x1, y1, x2, y2 in [0, 1] (x right, y down)
     pixels: int
     point: tuple[float, float] = (0.0, 0.0)  # action point in [0, 1]: cup centre, bin's next free slot
-
-    @property
-    def class_id(self) -> int:
-        return class_id(self.type, self.color)
-
-    @property
-    def label(self) -> str:
-        return f"{self.color} {self.type}"
 
 
 def pixels_per_metre(image_height: int, at_height: float = 0.0) -> float:
