@@ -90,7 +90,9 @@ def run_blocks(blocks, roots, settings, log_dir, vcodec, on_event, address=None)
 
     here = ray.get_runtime_context().get_node_id()
     events = Queue(actor_options={"num_cpus": 0, "scheduling_strategy": NodeAffinitySchedulingStrategy(here, soft=False)})
-    task = ray.remote(max_retries=MAX_RETRIES, retry_exceptions=False)(_record_block_task)
+    # SPREAD: a block is minutes of work, so one per node beats Ray's default of
+    # filling the driver's node first.
+    task = ray.remote(max_retries=MAX_RETRIES, retry_exceptions=False, scheduling_strategy="SPREAD")(_record_block_task)
     refs = [task.remote(b, settings, str(r), str(log_dir), vcodec, events) for b, r in zip(blocks, roots)]
     pending = {ref: k for k, ref in enumerate(refs)}
     finished = [False] * len(blocks)

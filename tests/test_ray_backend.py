@@ -12,7 +12,8 @@ from ray.cluster_utils import Cluster
 
 from lcil.sim.scene import CameraConfig
 from recorders.merge import dataset_seeds
-from recorders.record import RecordRequest, plan_scenes, record
+from recorders.mcap_log import LOG_PATTERN
+from recorders.record import RecordRequest, partition, plan_scenes, record
 from recorders.rollout import RecordSettings
 from test_record import frame_table
 
@@ -52,14 +53,17 @@ def test_ray_recording_matches_local_and_survives_a_killed_worker(cluster, tmp_p
             )
         )
 
+    # Kill only once every block has committed a scene, so each node has reported work.
+    blocks = partition(plan_scenes(70, 14, SETTINGS), 2)
+    logs = out.with_name("pp.mcap")
     thread = threading.Thread(target=run)
     thread.start()
     deadline = time.time() + 300
     killed = False
     while thread.is_alive() and time.time() < deadline and not killed:
-        logs = list(out.with_name("pp.mcap").glob("scene-*.mcap")) if out.with_name("pp.mcap").exists() else []
+        started = all(any((logs / LOG_PATTERN.format(seed=p.seed)).exists() for p in b) for b in blocks)
         workers = _task_workers()
-        if logs and workers:
+        if started and workers:
             workers[0].kill()  # a worker dies mid-task: Ray retries its block
             killed = True
         time.sleep(0.2)
