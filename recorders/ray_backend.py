@@ -78,6 +78,30 @@ def _record_block_task(block, settings, shard_root, log_dir, vcodec, events):
     return node
 
 
+def node_slots(nodes: list[dict]) -> list[str]:
+    """One entry per CPU of every live node, interleaved across nodes (A, B, A, B, ...).
+
+    A block is minutes of work, so blocks are dealt out to nodes by CPU count up
+    front. Ray's SPREAD strategy is only best effort: on a busy machine it was
+    seen to queue both blocks of a 2-node cluster on the driver's node.
+    """
+    per_node = [(n["NodeID"], int(n.get("Resources", {}).get("CPU", 0))) for n in nodes if n.get("Alive")]
+    per_node = [(node, cpus) for node, cpus in per_node if cpus > 0]
+    if not per_node:
+        raise RayUnavailable("the Ray cluster has no live node with a CPU")
+    slots = []
+    for rank in range(max(c for _, c in per_node)):
+        slots += [node for node, cpus in per_node if rank < cpus]
+    return slots
+
+
+def _on_node(node_id: str):
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    # soft: when that node dies, Ray's retry runs the block on another one.
+    return NodeAffinitySchedulingStrategy(node_id, soft=True)
+
+
 def run_blocks(blocks, roots, settings, log_dir, vcodec, on_event, address=None) -> tuple[list[bool], Counter]:
     """Run every block as a Ray task; (finished per block, episodes per node)."""
     import ray
@@ -90,10 +114,12 @@ def run_blocks(blocks, roots, settings, log_dir, vcodec, on_event, address=None)
 
     here = ray.get_runtime_context().get_node_id()
     events = Queue(actor_options={"num_cpus": 0, "scheduling_strategy": NodeAffinitySchedulingStrategy(here, soft=False)})
-    # SPREAD: a block is minutes of work, so one per node beats Ray's default of
-    # filling the driver's node first.
-    task = ray.remote(max_retries=MAX_RETRIES, retry_exceptions=False, scheduling_strategy="SPREAD")(_record_block_task)
-    refs = [task.remote(b, settings, str(r), str(log_dir), vcodec, events) for b, r in zip(blocks, roots)]
+    task = ray.remote(max_retries=MAX_RETRIES, retry_exceptions=False)(_record_block_task)
+    slots = node_slots(ray.nodes())
+    refs = [
+        task.options(scheduling_strategy=_on_node(slots[k % len(slots)])).remote(b, settings, str(r), str(log_dir), vcodec, events)
+        for k, (b, r) in enumerate(zip(blocks, roots))
+    ]
     pending = {ref: k for k, ref in enumerate(refs)}
     finished = [False] * len(blocks)
     per_node: Counter = Counter()

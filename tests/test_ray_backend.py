@@ -92,3 +92,17 @@ def test_ray_evaluation_matches_local(cluster, tmp_path):
     for key in ("task_completion", "pick", "place_strict", "detection"):
         assert local["overall"][key] == remote["overall"][key]
     assert remote["overall"]["counts"]["commands"] == 4
+
+
+def test_blocks_are_dealt_to_nodes_by_cpu_count():
+    from recorders.ray_backend import RayUnavailable, node_slots
+
+    nodes = [
+        {"NodeID": "a", "Alive": True, "Resources": {"CPU": 2.0}},
+        {"NodeID": "dead", "Alive": False, "Resources": {"CPU": 8.0}},
+        {"NodeID": "b", "Alive": True, "Resources": {"CPU": 1.0}},
+        {"NodeID": "gpu-only", "Alive": True, "Resources": {"GPU": 1.0}},
+    ]
+    assert node_slots(nodes) == ["a", "b", "a"]
+    with pytest.raises(RayUnavailable, match="no live node"):
+        node_slots(nodes[1:2])
