@@ -164,6 +164,12 @@ def _skip_embedding_without_images() -> None:
 
 ENCODER_QUEUE_FRAMES = 2048
 
+# LeRobot appends each episode's video to the current video file by remuxing the
+# whole file, so an episode costs time in proportion to the file's size: with the
+# 200 MB default, writing went from 5.4 to 9 ms per frame over 250 episodes. Small
+# files keep the cost flat; the merged dataset uses the same size.
+VIDEO_FILE_MB = 5
+
 
 class _DroppedFrames(logging.Handler):
     def __init__(self):
@@ -223,6 +229,7 @@ class LeRobotSink:
             # default of 30 when both cores were busy).
             encoder_queue_maxsize=ENCODER_QUEUE_FRAMES,
             video_backend="pyav",
+            video_files_size_in_mb=VIDEO_FILE_MB,
         )
         self.episodes = 0
 

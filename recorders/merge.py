@@ -46,7 +46,7 @@ def merge_and_swap(layout: DatasetLayout, shard_roots: list[Path], repo_id: str,
     """Make the dataset = existing dataset + shards (in this order), atomically."""
     from lerobot.datasets.aggregate import aggregate_datasets
 
-    from recorders.lerobot_sink import quiet_video_logs
+    from recorders.lerobot_sink import VIDEO_FILE_MB, quiet_video_logs
 
     quiet_video_logs()
 
@@ -65,6 +65,7 @@ def merge_and_swap(layout: DatasetLayout, shard_roots: list[Path], repo_id: str,
             aggr_repo_id=repo_id,
             roots=sources,
             aggr_root=merged,
+            video_files_size_in_mb=VIDEO_FILE_MB,  # the shards' size: files are copied, not remuxed into ever larger ones
         )
     write_card(merged, repo_id, card_context)
     layout.swap_in(merged)

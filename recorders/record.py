@@ -173,11 +173,38 @@ def settings_dict(settings: RecordSettings) -> dict:
     return d
 
 
+# What every recording worker imports, loaded once by the fork server. Importing
+# LeRobot (and torch with it) costs each worker ~3.4 s of CPU; forked from a
+# server that holds them, a worker starts at once. MuJoCo is imported too but no
+# GL context is made before the fork: each worker creates its own.
+WORKER_PRELOAD = ["recorders.record", "recorders.lerobot_sink", "lerobot.datasets.lerobot_dataset", "recorders.worker_server"]
+
+
+def worker_context():
+    """Recording workers come from a fork server that has preloaded their imports.
+
+    The server is a fresh interpreter (not a fork of this one, which may hold
+    threads and GL state), so forking from it is safe. Start it early with
+    ``start_worker_server`` to overlap its imports with the recorder's own.
+    """
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(WORKER_PRELOAD)
+    return ctx
+
+
+def start_worker_server() -> None:
+    from multiprocessing import forkserver
+
+    worker_context()
+    forkserver.ensure_running()
+
+
 def _worker_main(block, settings, shard_root, log_dir, vcodec, events, parent_pid) -> None:
-    _die_with_parent()
+    die_with_parent()
+    server = os.getppid()  # the fork server: it exits when the recorder does
 
     def report(event):
-        if os.getppid() != parent_pid:  # the recorder was killed: stop, as a kill should
+        if os.getppid() != server or not _alive(parent_pid):  # the recorder was killed: stop, as a kill should
             os._exit(1)
         events.put(event)
 
@@ -189,8 +216,18 @@ def _worker_main(block, settings, shard_root, log_dir, vcodec, events, parent_pi
         sys.exit(1)
 
 
-def _die_with_parent() -> None:
-    """Ask Linux to kill this worker when the recorder dies (even by SIGKILL)."""
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def die_with_parent() -> None:
+    """Ask Linux to kill this process when its parent dies (even by SIGKILL)."""
     try:
         import ctypes
         import signal
@@ -216,6 +253,8 @@ def record(request: RecordRequest) -> RunSummary:
     if request.ray_address and request.backend != "ray":
         raise RecordError("--address needs --backend ray")
     settings = request.settings
+    if request.backend == "local" and request.workers > 1:
+        start_worker_server()  # its imports run beside the checks below
     _check_codec(request.vcodec, settings)
     layout = DatasetLayout.at(request.out)
     layout.check_writable()
@@ -364,7 +403,7 @@ def _run_blocks(layout, request, blocks, round_no, summary, bar) -> list[Path | 
     if len(blocks) == 1:
         record_block(blocks[0], request.settings, roots[0], layout.mcap_dir, request.vcodec, on_event)
         return roots
-    ctx = mp.get_context("spawn")  # a fresh interpreter per worker: GL contexts do not survive fork
+    ctx = worker_context()
     events = ctx.Queue()
     procs = [
         ctx.Process(

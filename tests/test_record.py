@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+import torch
 
 from recorders.mcap_log import read_log
 from recorders.merge import dataset_seeds
@@ -189,6 +190,35 @@ def test_rerun_appends_new_seeds(tmp_path):
     assert not out.with_name("pp.staging").exists()
 
 
+def test_videos_split_over_many_files_read_back_like_one_file(tmp_path, monkeypatch):
+    """Recording and merging with small video files (as large recordings do) changes
+    the file layout only: every episode decodes to the same frames."""
+    import recorders.lerobot_sink as sink
+    from lcil.sim.scene import CameraConfig
+    from recorders.rollout import RecordSettings
+
+    settings = RecordSettings(camera=CameraConfig(height=64, width=80))
+
+    def two_runs(out):
+        for seed, n in ((40, 6), (None, 3)):  # the second run appends: a merge
+            record(RecordRequest(out=out, episodes=n, seed=seed, workers=1, settings=settings, progress=False))
+        return load(out, "lcil/pp")
+
+    one = two_runs(tmp_path / "one" / "lcil" / "pp")
+    monkeypatch.setattr(sink, "VIDEO_FILE_MB", 0.02)  # ~one episode per file at 64 x 80
+    many = two_runs(tmp_path / "many" / "lcil" / "pp")
+
+    videos = lambda ds: sorted(ds.root.glob("videos/*/*/*.mp4"))  # noqa: E731
+    assert len(videos(one)) == 1 and len(videos(many)) >= 4
+    assert many.num_episodes == one.num_episodes == 9
+    for ep in range(9):
+        start = one.meta.episodes[ep]["dataset_from_index"]
+        stop = one.meta.episodes[ep]["dataset_to_index"] - 1
+        for i in (start, stop):
+            a, b = one[i]["observation.images.top"], many[i]["observation.images.top"]
+            assert torch.equal(a, b), (ep, i)
+
+
 def _logs(out: Path) -> list[Path]:
     return sorted(out.with_name(out.name + ".mcap").glob("scene-*.mcap"))
 
@@ -249,9 +279,9 @@ def test_a_killed_worker_is_salvaged_and_its_scenes_redone(tmp_path):
         text=True,
     )
     _wait_for(lambda: len(_logs(out)) >= 2)
-    workers = [
-        c for c in psutil.Process(proc.pid).children() if "resource_tracker" not in " ".join(c.cmdline())
-    ]
+    # Workers are forked by the fork server, itself a child of the recorder.
+    (server,) = [c for c in psutil.Process(proc.pid).children() if "forkserver" in " ".join(c.cmdline())]
+    workers = server.children()
     assert len(workers) == 2
     os.kill(workers[-1].pid, signal.SIGKILL)
     stdout, stderr = proc.communicate(timeout=600)
