@@ -153,12 +153,10 @@ class SimWorld:
         table, detections = self.detector.object_table(image)
         self.table = table
         self.slot_objects = [match_detection(d, truth, truth_objects) for d in detections]
-        before = (self.detection.detected, self.detection.objects, self.detection.false_positives)
-        self.detection.add(
+        clean = self.detection.add(
             [(int(r[0]), tuple(r[1:5])) for r in truth if r[0]], [(d.class_id, d.bbox) for d in detections]
         )
-        found, objects, spurious = (a - b for a, b in zip((self.detection.detected, self.detection.objects, self.detection.false_positives), before))
-        self.looks_clean.append(found == objects and spurious == 0)
+        self.looks_clean.append(clean)
 
     def observe(self, subtask, first: bool) -> dict:
         if first and subtask.action == "pick":
@@ -193,6 +191,11 @@ class SubTaskOutcome:
     steps: int = 0
     reason: str | None = None
 
+    @property
+    def succeeded(self) -> bool:
+        """Successful, and for a place also strictly, once that has been judged."""
+        return self.success and self.success_strict is not False
+
 
 @dataclass
 class CommandOutcome:
@@ -215,7 +218,7 @@ class CommandOutcome:
         return (
             self.subtask_generation
             and len(self.subtasks) == self.expected_subtasks
-            and all(s.success and (s.success_strict is not False) for s in self.subtasks)
+            and all(s.succeeded for s in self.subtasks)
         )
 
     @property
@@ -296,7 +299,7 @@ def run_command(
         if outcome.failure is None and not outcome.subtask_generation:
             outcome.failure = "parser: the sub-tasks differ from the command's expansion"
         if outcome.failure is None and not outcome.completed:
-            bad = next(s for s in outcome.subtasks if not (s.success and s.success_strict is not False))
+            bad = next(s for s in outcome.subtasks if not s.succeeded)
             outcome.failure = f"control: {bad.reason or bad.action + ' did not succeed'}"
         outcome.pick_starts_clean = world.looks_clean[1:]  # the first look is the first frame
         outcome.frames, outcome.frame_labels = world.frames, world.frame_labels

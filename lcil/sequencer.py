@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import enum
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -67,7 +67,6 @@ class StateRecord:
     steps: int = 0
     final_phase: float = 0.0
     reason: str | None = None
-    notes: dict = field(default_factory=dict)  # what hooks recorded (attention, release point, ...)
 
 
 @dataclass

@@ -65,9 +65,7 @@ def _record_block_task(block, settings, shard_root, log_dir, vcodec, events):
     """A Ray task: one block of seeds into one shard; returns where it ran."""
     import shutil
 
-    from recorders.record import record_block
-
-    from recorders.record import complete_marker
+    from recorders.record import complete_marker, record_block
 
     shard_root, log_dir = Path(shard_root), Path(log_dir)
     complete_marker(shard_root).unlink(missing_ok=True)
@@ -95,11 +93,10 @@ def node_slots(nodes: list[dict]) -> list[str]:
     return slots
 
 
-def _on_node(node_id: str):
+def _on_node(node_id: str, soft: bool):
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
-    # soft: when that node dies, Ray's retry runs the block on another one.
-    return NodeAffinitySchedulingStrategy(node_id, soft=True)
+    return NodeAffinitySchedulingStrategy(node_id, soft=soft)
 
 
 def run_blocks(blocks, roots, settings, log_dir, vcodec, on_event, address=None) -> tuple[list[bool], Counter]:
@@ -110,14 +107,13 @@ def run_blocks(blocks, roots, settings, log_dir, vcodec, on_event, address=None)
     connect(address)
     # The queue is an actor; pinned to the driver's node so that losing a worker
     # node cannot take the progress channel with it.
-    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
-
     here = ray.get_runtime_context().get_node_id()
-    events = Queue(actor_options={"num_cpus": 0, "scheduling_strategy": NodeAffinitySchedulingStrategy(here, soft=False)})
+    events = Queue(actor_options={"num_cpus": 0, "scheduling_strategy": _on_node(here, soft=False)})
     task = ray.remote(max_retries=MAX_RETRIES, retry_exceptions=False)(_record_block_task)
     slots = node_slots(ray.nodes())
+    # Soft affinity: when a block's node dies, Ray's retry runs it on another one.
     refs = [
-        task.options(scheduling_strategy=_on_node(slots[k % len(slots)])).remote(b, settings, str(r), str(log_dir), vcodec, events)
+        task.options(scheduling_strategy=_on_node(slots[k % len(slots)], soft=True)).remote(b, settings, str(r), str(log_dir), vcodec, events)
         for k, (b, r) in enumerate(zip(blocks, roots))
     ]
     pending = {ref: k for k, ref in enumerate(refs)}

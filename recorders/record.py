@@ -27,6 +27,7 @@ from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from lcil.objects import COLOR_NAMES
 from recorders.layout import DatasetLayout, RecordError
 from recorders.mcap_log import LOG_PATTERN, log_path, read_log, write_log
 from recorders.rollout import RecordSettings, plan_scene
@@ -441,7 +442,7 @@ def _reason_kind(failure: str | None) -> str:
     """Group failure messages by their cause, without object-specific details."""
     text = failure or "unknown"
     head = text.split(" (")[0]
-    for colour in ("red", "orange", "yellow", "green", "blue", "purple"):
+    for colour in COLOR_NAMES:
         head = head.replace(f"{colour} ", "")
     return head
 

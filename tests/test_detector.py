@@ -115,15 +115,19 @@ def test_bad_frames_are_clear_errors():
 
 def test_scoring_arithmetic_and_plot(tmp_path):
     score = DetectionScore()
-    score.add(
+    clean = score.add(
         truth=[(1, (0.1, 0.1, 0.2, 0.2)), (7, (0.5, 0.5, 0.8, 0.8)), (2, (0.0, 0.0, 0.05, 0.05))],
         found=[(1, (0.1, 0.1, 0.2, 0.2)), (8, (0.5, 0.5, 0.8, 0.8)), (3, (0.9, 0.9, 1.0, 1.0))],
     )
-    assert score.objects == 3 and score.detected == 1 and score.false_positives == 1
+    assert score.objects == 3 and score.detected == 1 and score.false_positives == 1 and not clean
     assert score.confusion[(7, 8)] == 1 and score.confusion[(2, 0)] == 1 and score.confusion[(0, 3)] == 1
     assert iou((0, 0, 1, 1), (0.5, 0, 1.5, 1)) == pytest.approx(1 / 3)
     png = plot_confusion(score, tmp_path / "c.png", "test")
     assert png.read_bytes()[:4] == b"\x89PNG"
+    # A clean frame after a bad one: judged on its own objects, not the running totals.
+    assert score.add(truth=[(1, (0.1, 0.1, 0.2, 0.2))], found=[(1, (0.1, 0.1, 0.2, 0.2))])
+    assert not score.add(truth=[(1, (0.1, 0.1, 0.2, 0.2))], found=[(1, (0.1, 0.1, 0.2, 0.2)), (3, (0.9, 0.9, 1.0, 1.0))])
+    assert score.objects == 5 and score.detected == 3 and score.false_positives == 2
 
 
 def test_draw_marks_each_detection():

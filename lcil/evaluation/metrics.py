@@ -72,10 +72,10 @@ def _group(outcomes) -> dict:
             place = places[k] if k < len(places) else None
             c["pairs_ok"] += bool(pick.success and place is not None and place.success)
             c["pairs_strict_ok"] += bool(pick.success and place is not None and place.success_strict)
-        c["required_picks"] += o.expected_subtasks // 2
+        need = o.expected_subtasks // 2  # a pick and a place per cup
+        c["required_picks"] += need
         # Thesis table 4.3 prints its rates as commands (x/300): every required pick
         # (or place) of the command succeeded.
-        need = o.expected_subtasks // 2
         c["commands_picks_ok"] += bool(need and sum(bool(p.success) for p in picks) == need)
         c["commands_places_ok"] += bool(need and sum(bool(q.success_strict) for q in places) == need)
     metrics = {
@@ -115,7 +115,7 @@ def blame(outcome) -> str:
         return "detection (first frame)"
     if not outcome.subtask_generation:
         return "parser (sub-task generation)"
-    failed = next((k for k, s in enumerate(outcome.subtasks) if not (s.success and s.success_strict is not False)), None)
+    failed = next((k for k, s in enumerate(outcome.subtasks) if not s.succeeded), None)
     # A detection slip at a pick start is the cause only if it came before the first failed
     # sub-task (a cup knocked over by a bad place is then missed, as a consequence).
     picks = sum(s.action == "pick" for s in outcome.subtasks[: (len(outcome.subtasks) if failed is None else failed + 1)])

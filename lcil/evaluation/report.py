@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from lcil.evaluation.metrics import THESIS
+from lcil.objects import COLOR_NAMES
 from lcil.runner import ATTENTION_THRESHOLD
 
 ROWS = [
@@ -59,10 +60,7 @@ def write_report(metrics: dict, failures: list[dict], out: Path) -> Path:
         ("Place (strict)", "place_strict_ok", "place_attempted", "-"),
         ("Pick + place (thesis)", "pairs_ok", "pairs_attempted", "800/856 (0.935)"),
     ):
-        cells = []
-        for g in groups:
-            c = metrics[g]["counts"]
-            cells.append(f"{c.get(ok, 0)}/{c.get(att, 0)} ({_cell(c.get(ok, 0) / c[att] if c.get(att) else float('nan'))})")
+        cells = [_count(metrics[g]["counts"], ok, att) for g in groups]
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {thesis} |")
     lines += [
         "",
@@ -145,7 +143,7 @@ def write_plots(outcomes, metrics: dict, out: Path) -> None:
     # Attention: pick vs place (thesis figure 4-8) and generic vs specific commands (4-9).
     groups = {"pick": [], "place": [], "generic": [], "specific": []}
     for o in outcomes:
-        generic = not any(c in o.command.split() for c in ("red", "orange", "yellow", "green", "blue", "purple"))
+        generic = not any(c in o.command.split() for c in COLOR_NAMES)
         for s in o.subtasks:
             if s.attention_correct is None:
                 continue

@@ -58,11 +58,14 @@ class DetectionScore:
     def mean_iou(self) -> float:
         return float(np.mean(self.ious)) if self.ious else float("nan")
 
-    def add(self, truth: list[tuple], found: list[tuple], image_size: tuple[int, int] | None = None) -> None:
+    def add(self, truth: list[tuple], found: list[tuple], image_size: tuple[int, int] | None = None) -> bool:
         """Score one frame: ``truth`` and ``found`` are (class id, box[, action point]) lists;
-        with ``image_size`` (h, w) and points, action-point errors are kept in pixels."""
+        with ``image_size`` (h, w) and points, action-point errors are kept in pixels.
+        Returns whether the frame was clean: every object found, with its class, and
+        nothing spurious."""
         from scipy.optimize import linear_sum_assignment
 
+        detected_before, false_positives_before = self.detected, self.false_positives
         self.frames += 1
         self.objects += len(truth)
         matched_truth, matched_found = set(), set()
@@ -88,6 +91,7 @@ class DetectionScore:
             if c not in matched_found:
                 self.false_positives += 1
                 self.confusion[(0, f[0])] += 1
+        return self.detected - detected_before == len(truth) and self.false_positives == false_positives_before
 
     def as_dict(self) -> dict:
         points = {
