@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 from lcil.cli.common import require_checkpoint
@@ -14,7 +15,8 @@ def cmd_train(args) -> int:
     from lcil.training.recipe import check_output, episodes_in, train
 
     recipe = Recipe(
-        episodes=args.episodes, steps=args.steps, batch_size=args.batch_size, lr=args.lr, num_workers=args.num_workers
+        episodes=args.episodes, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
+        num_workers=args.num_workers, seed=args.seed,
     )
     dataset, output = Path(args.dataset), Path(args.output)
     check_output(output)  # before recording or copying anything
@@ -46,20 +48,51 @@ def cmd_bench_policy(args) -> int:
     return 0
 
 
+def cmd_bench_loader(args) -> int:
+    from lcil.evaluation.metrics import strict_json
+    from lcil.training.loader_bench import as_dict, bench_readers, bench_steps, markdown, video_free_copy
+    from lcil.training.recipe import TrainError, episodes_in
+
+    dataset = Path(args.dataset)
+    if episodes_in(dataset) == 0:
+        raise TrainError(f"{dataset} holds no recorded episodes; run lcil record first")
+    if args.samples < 1 or args.steps < 0:
+        raise TrainError(f"--samples must be positive and --steps not negative; got {args.samples}, {args.steps}")
+    with tempfile.TemporaryDirectory(prefix="lcil-bench-loader-") as tmp:
+        plain = video_free_copy(dataset, Path(tmp) / "novideo")
+        readers = bench_readers(dataset, plain, Recipe.horizon, args.samples)
+        steps = bench_steps(dataset, plain, args.steps) if args.steps else []
+    print(markdown(readers, steps))
+    if args.json:
+        Path(args.json).write_text(strict_json(as_dict(readers, steps), indent=2))
+    return 0
+
+
 def register(sub) -> None:
     tr = sub.add_parser("train", help="train the lcil policy with stock lerobot-train (the make train recipe)")
     tr.add_argument("--dataset", default=str(DATASET))
     tr.add_argument("--output", default=str(OUTPUT))
-    tr.add_argument("--episodes", type=int, default=Recipe.episodes, help="record the dataset up to this many episodes")
+    tr.add_argument(
+        "--episodes", type=int, default=Recipe.episodes,
+        help="train on the dataset's first N episodes, recording up to N where it holds fewer",
+    )
     tr.add_argument("--steps", type=int, default=Recipe.steps)
     tr.add_argument("--batch-size", type=int, default=Recipe.batch_size)
     tr.add_argument("--lr", type=float, default=Recipe.lr)
     tr.add_argument("--num-workers", type=int, default=Recipe.num_workers)
+    tr.add_argument("--seed", type=int, default=Recipe.seed, help="lerobot-train's seed (initial weights, batch order)")
     tr.add_argument("--device", default="cpu")
     tr.set_defaults(func=cmd_train)
 
 
 def register_bench(bench_sub) -> None:
+    bl = bench_sub.add_parser("loader", help="where a training step's time goes: LeRobot's reader and lerobot-train steps")
+    bl.add_argument("--dataset", default=str(DATASET))
+    bl.add_argument("--samples", type=int, default=500, help="samples read per reader")
+    bl.add_argument("--steps", type=int, default=500, help="lerobot-train steps per window source (0: readers only)")
+    bl.add_argument("--json", default=None, help="also write the result as JSON here")
+    bl.set_defaults(func=cmd_bench_loader)
+
     bp = bench_sub.add_parser("policy", help="an lcil checkpoint on single sub-tasks in unseen scenes")
     bp.add_argument("--checkpoint", default=str(OUTPUT / "checkpoints" / "last" / "pretrained_model"))
     bp.add_argument("--tasks", default="LcilPick-v0,LcilPlace-v0")

@@ -2,11 +2,14 @@
 
 1. The dataset (``datasets/lcil/pick_place``) gets recorded up to the recipe's
    episode count if it holds fewer (by the command line, which owns the recorder).
-2. A copy without the camera video is made with LeRobot's ``remove_feature``: the
+2. A training copy is made with LeRobot's ``modify_features``: only the columns the
+   policy reads, plus the action window as one row (``lcil.action_window``). The
    policy reads the object table, not pixels, and LeRobot's reader would decode a
-   video frame for every sample anyway (measured: 23 ms a sample with the video
-   against 2.7 ms without, with the policy's action window).
-3. ``lerobot-train --policy.type=lcil`` runs on the copy with the recipe below.
+   video frame for every sample anyway (23 ms a sample with the video); a delta
+   window over ``action`` makes the reader format every column of 16 rows (2.4 ms a
+   sample), where one row of the copy takes 0.2 ms. Measured on 2 cores.
+3. ``lerobot-train --policy.type=lcil --policy.action_window=column`` runs on the copy
+   with the recipe below.
 """
 
 from __future__ import annotations
@@ -19,13 +22,15 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 DATASET = Path("datasets/lcil/pick_place")
 OUTPUT = Path("outputs/train/lcil")
 
 
 @dataclass(frozen=True)
 class Recipe:
-    episodes: int = 2000  # sub-task episodes recorded (the issue's budget: <= 2000)
+    episodes: int = 2000  # sub-task episodes trained on (the first N), recorded where fewer
     steps: int = 20_000
     batch_size: int = 64
     lr: float = 1e-3  # peak of a cosine schedule; the thesis's constant 1e-4 needs ~10x the steps
@@ -33,6 +38,7 @@ class Recipe:
     seed: int = 1000
     save_freq: int = 5_000
     log_freq: int = 500
+    horizon: int = 16  # the policy's action window (its default), written into the copy
 
     def lerobot_args(self, dataset: Path, repo_id: str, output: Path, device: str) -> list[str]:
         return [
@@ -42,6 +48,8 @@ class Recipe:
             ),
             f"--policy.optimizer_lr={self.lr}",
             "--policy.scheduler=cosine",
+            "--policy.action_window=column",
+            f"--policy.horizon={self.horizon}",
             f"--seed={self.seed}",
         ]
 
@@ -91,24 +99,76 @@ def episodes_in(root: Path) -> int:
     return int(json.loads(info.read_text())["total_episodes"]) if info.is_file() else 0
 
 
-def state_only_copy(root: Path) -> Path:
-    """``<root>_states``: the dataset without its video, rebuilt when the dataset changed."""
-    from lerobot.datasets.dataset_tools import remove_feature
+# What the policy reads (the plug-in's names, repeated: lcil does not import the
+# plug-in); everything else, the video first, stays out of the training copy.
+POLICY_COLUMNS = (
+    "observation.state",
+    "observation.environment_state",
+    "action",
+    "lcil.target_slot",
+    "lcil.target_mask",
+    "lcil.phase",
+    "lcil.phase_step",
+    "lcil.start_state",
+)
+INDEX_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")  # LeRobot's own
+ACTION_WINDOW = "lcil.action_window"
+ACTION_WINDOW_PAD = "lcil.action_window_is_pad"
+COPY_FORMAT = 2  # bump when the copy's content changes, so old copies are rebuilt
+
+
+def action_windows(actions: np.ndarray, episodes: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each frame's next ``horizon`` actions (N, horizon, D) and which lie past its episode's end.
+
+    As LeRobot's delta timestamps read them: an offset past the episode's last frame
+    repeats that frame's action and is marked as padding. ``episodes`` holds each
+    frame's episode index, frames of one episode contiguous and in order.
+    """
+    n = len(actions)
+    if len(episodes) != n:
+        raise ValueError(f"{n} actions but {len(episodes)} episode indices")
+    change = np.flatnonzero(np.diff(episodes)) + 1
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change, [n]])
+    last = np.repeat(ends - 1, ends - starts)  # each frame's episode's last frame
+    wanted = np.arange(n)[:, None] + np.arange(horizon)[None, :]
+    return actions[np.minimum(wanted, last[:, None])], wanted > last[:, None]
+
+
+def training_copy(root: Path, horizon: int) -> Path:
+    """``<root>_train``: the policy's columns plus the action window; rebuilt when the dataset changed."""
+    import pyarrow.parquet as pq
+    from lerobot.datasets.dataset_tools import modify_features
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    copy = root.with_name(root.name + "_states")
+    copy = root.with_name(root.name + "_train")
     stamp = copy / "meta" / "lcil_source.json"
-    source = {"episodes": episodes_in(root), "frames": json.loads((root / "meta" / "info.json").read_text())["total_frames"]}
+    info = json.loads((root / "meta" / "info.json").read_text())
+    source = {"episodes": info["total_episodes"], "frames": info["total_frames"], "horizon": horizon, "format": COPY_FORMAT}
     if stamp.is_file() and json.loads(stamp.read_text()) == source:
         return copy
+    missing = [c for c in (*POLICY_COLUMNS, *INDEX_COLUMNS) if c not in info["features"]]
+    if missing:
+        raise TrainError(f"{root} lacks the columns {missing} the lcil policy trains on; was it recorded by lcil record?")
     if copy.exists():
         shutil.rmtree(copy)
+    # The window in the order modify_features writes rows: data files sorted by path.
+    files = sorted((root / "data").glob("*/*.parquet"))
+    tables = [pq.read_table(f, columns=["action", "episode_index"]) for f in files]
+    actions = np.concatenate([np.stack(t.column("action").to_numpy(zero_copy_only=False)) for t in tables]).astype(np.float32)
+    episodes = np.concatenate([t.column("episode_index").to_numpy() for t in tables])
+    window, pad = action_windows(actions, episodes, horizon)
+    dim = actions.shape[1]
     repo = f"{root.parent.name}/{root.name}"
-    remove_feature(
+    modify_features(
         LeRobotDataset(repo, root=root, video_backend="pyav"),
-        feature_names=["observation.images.top"],
+        add_features={
+            ACTION_WINDOW: (window, {"dtype": "float32", "shape": [horizon, dim], "names": None}),
+            ACTION_WINDOW_PAD: (pad, {"dtype": "bool", "shape": [horizon], "names": None}),
+        },
+        remove_features=[k for k in info["features"] if k not in (*POLICY_COLUMNS, *INDEX_COLUMNS)],
         output_dir=copy,
-        repo_id=f"{repo}_states",
+        repo_id=f"{repo}_train",
     )
     stamp.write_text(json.dumps(source))
     return copy
@@ -121,12 +181,19 @@ def check_output(output: Path) -> None:
 
 
 def train(recipe: Recipe, dataset: Path = DATASET, output: Path = OUTPUT, device: str = "cpu") -> Path:
-    """Stock lerobot-train on the dataset's state-only copy; the checkpoint's path."""
+    """Stock lerobot-train on the dataset's training copy; the checkpoint's path."""
     check_output(output)
     if episodes_in(dataset) == 0:
         raise TrainError(f"{dataset} holds no recorded episodes; run lcil record first")
-    copy = state_only_copy(dataset)
+    have = episodes_in(dataset)
+    if recipe.episodes < 1:
+        raise TrainError(f"--episodes must be positive; got {recipe.episodes}")
+    if have < recipe.episodes:
+        raise TrainError(f"{dataset} holds {have} episodes, fewer than the {recipe.episodes} to train on")
+    copy = training_copy(dataset, recipe.horizon)
     args = recipe.lerobot_args(copy, f"{dataset.parent.name}/{copy.name}", output, device)
+    if recipe.episodes < have:  # the first N, e.g. for a learning curve
+        args.append(f"--dataset.episodes=[{','.join(map(str, range(recipe.episodes)))}]")
     exe = Path(sys.executable).parent / "lerobot-train"
     print("lcil train: " + " ".join([exe.name, *args]), file=sys.stderr)
     # One thread per process: the model is tiny, and the data workers need the cores.

@@ -18,7 +18,13 @@ TARGET_MASK = "lcil.target_mask"
 PHASE = "lcil.phase"
 PHASE_STEP = "lcil.phase_step"
 START_STATE = "lcil.start_state"
-LABEL_KEYS = (TARGET_SLOT, TARGET_MASK, PHASE, PHASE_STEP, START_STATE)
+# The action window as one row (written by `lcil train` into its training copy, see
+# `action_window` below): the next `horizon` actions, and which of them lie past the
+# episode's end (repeats of its last action, as LeRobot pads them).
+ACTION_WINDOW = "lcil.action_window"
+ACTION_WINDOW_PAD = "lcil.action_window_is_pad"
+LABEL_KEYS = (TARGET_SLOT, TARGET_MASK, PHASE, PHASE_STEP, START_STATE, ACTION_WINDOW, ACTION_WINDOW_PAD)
+ACTION_WINDOW_SOURCES = ("delta", "column")
 
 
 @PreTrainedConfig.register_subclass("lcil")
@@ -82,6 +88,12 @@ class LcilConfig(PreTrainedConfig):
     # Future demonstrated actions the primitive is scored on (LeRobot's action window):
     # 1.6 s at 10 fps. Each extra offset costs LeRobot's reader ~0.07 ms per sample.
     horizon: int = 16
+    # Where training reads that window. "delta": LeRobot's delta timestamps over
+    # `action` (any lcil dataset). "column": the `lcil.action_window` columns of one
+    # row. The same numbers either way, but LeRobot's reader formats every column of
+    # each of the 16 rows it fetches for a delta window: 2.4 ms a sample against
+    # 0.2 ms for one row (measured on 2 cores), which made training loader-bound.
+    action_window: str = "delta"
 
     # Loss weights (4.1.1).
     attention_weight: float = 1.0
@@ -102,6 +114,8 @@ class LcilConfig(PreTrainedConfig):
         super().__post_init__()
         if self.scheduler not in ("constant", "cosine"):
             raise ValueError(f"`scheduler` must be 'constant' or 'cosine'. Got {self.scheduler!r}.")
+        if self.action_window not in ACTION_WINDOW_SOURCES:
+            raise ValueError(f"`action_window` must be one of {ACTION_WINDOW_SOURCES}. Got {self.action_window!r}.")
         if self.class_encoding not in ("onehot", "id"):
             raise ValueError(f"`class_encoding` must be 'onehot' or 'id'. Got {self.class_encoding!r}.")
         for name in (
@@ -168,8 +182,8 @@ class LcilConfig(PreTrainedConfig):
         return None
 
     @property
-    def action_delta_indices(self) -> list[int]:
-        return list(range(self.horizon))
+    def action_delta_indices(self) -> list[int] | None:
+        return list(range(self.horizon)) if self.action_window == "delta" else None
 
     @property
     def reward_delta_indices(self) -> None:

@@ -33,8 +33,19 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 from torch import Tensor, nn
 
 from . import dmp
-from .configuration_lcil import PHASE, PHASE_STEP, START_STATE, TARGET_MASK, TARGET_SLOT, LcilConfig
+from .configuration_lcil import (
+    ACTION_WINDOW,
+    ACTION_WINDOW_PAD,
+    PHASE,
+    PHASE_STEP,
+    START_STATE,
+    TARGET_MASK,
+    TARGET_SLOT,
+    LcilConfig,
+)
 from .processor_lcil import OBS_WORD_MASK, OBS_WORD_VECTORS
+
+NORMALIZER_EPS = 1e-8  # LeRobot's NormalizerProcessorStep default: (x - mean) / (std + eps)
 
 MAX_PHASE_STEP = 0.25  # dphi = 0.25 sigmoid(.): sub-tasks last at least 5 steps
 TAU_SCALE = 10.0  # seconds; sub-tasks last 3-6 s
@@ -181,6 +192,18 @@ class LcilPolicy(PreTrainedPolicy):
             std = torch.as_tensor(stats["std"], dtype=torch.float32).reshape(-1)
         self.register_buffer("state_mean", mean)
         self.register_buffer("state_std", std)
+        # A one-row action window (`action_window="column"`) bypasses LeRobot's normaliser,
+        # so it is normalised here as that step normalises `action`. Not saved: only
+        # training reads it, and training always has the dataset's statistics.
+        amean, astd = torch.zeros(self.state_dim), torch.ones(self.state_dim)
+        stats = (dataset_stats or {}).get(ACTION)
+        if stats is not None:
+            amean = torch.as_tensor(stats["mean"], dtype=torch.float32).reshape(-1)
+            astd = torch.as_tensor(stats["std"], dtype=torch.float32).reshape(-1)
+        elif config.action_window == "column":
+            raise ValueError("action_window='column' needs the dataset's action statistics (dataset_stats['action'])")
+        self.register_buffer("action_mean", amean, persistent=False)
+        self.register_buffer("action_std", astd, persistent=False)
         self.reset()
 
     def get_optim_params(self):
@@ -240,13 +263,22 @@ class LcilPolicy(PreTrainedPolicy):
 
     # -- training -----------------------------------------------------------------------------
 
+    def _action_window(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        """The demonstrated actions t .. t+K-1 (normalised) and their padding mask."""
+        c = self.config
+        if c.action_window == "delta":
+            return _require(batch, ACTION, (c.horizon, self.state_dim)), _require(batch, "action_is_pad", (c.horizon,))
+        device = batch[OBS_STATE].device
+        window = _require(batch, ACTION_WINDOW, (c.horizon, self.state_dim)).to(device)
+        pad = _require(batch, ACTION_WINDOW_PAD, (c.horizon,)).to(device).bool()
+        return (window - self.action_mean) / (self.action_std + NORMALIZER_EPS), pad
+
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         c = self.config
         state = _require(batch, OBS_STATE, (self.state_dim,))
         table = _require(batch, OBS_ENV_STATE, (c.slots * c.slot_features,))
-        actions = _require(batch, ACTION, (c.horizon, self.state_dim))  # B, K: steps t .. t+K-1
-        pad = _require(batch, "action_is_pad", (c.horizon,))
         device = state.device
+        actions, pad = self._action_window(batch)  # B, K, D: steps t .. t+K-1 (normalised)
         target_slot = _require(batch, TARGET_SLOT).long().view(-1).to(device)
         target_mask = _require(batch, TARGET_MASK, (c.slots,)).to(device)
         phase = _require(batch, PHASE).view(-1).to(device)

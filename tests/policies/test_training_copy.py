@@ -1,0 +1,159 @@
+"""``lcil train``'s training copy: the policy's columns with the action window in one row.
+
+It must give the policy exactly the numbers LeRobot's delta timestamps give, since the
+recipe switched to it for speed alone.
+"""
+
+import json
+import re
+import shutil
+
+import numpy as np
+import pytest
+import torch
+from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
+from lerobot.datasets.factory import resolve_delta_timestamps
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot.policies.factory import make_policy, make_policy_config, make_pre_post_processors
+from lerobot.utils.import_utils import register_third_party_plugins
+from lerobot_policy_lcil.configuration_lcil import LcilConfig
+from lerobot_policy_lcil.modeling_lcil import MalformedBatchError
+from train_helper import lerobot_train
+
+from lcil.cli import main
+from lcil.training.recipe import (
+    ACTION_WINDOW,
+    ACTION_WINDOW_PAD,
+    INDEX_COLUMNS,
+    POLICY_COLUMNS,
+    Recipe,
+    TrainError,
+    action_windows,
+    train,
+    training_copy,
+)
+
+
+@pytest.fixture(scope="module")
+def copy(tiny_dataset):
+    return training_copy(tiny_dataset, horizon=16)
+
+
+def test_a_window_repeats_the_episodes_last_action_and_marks_it_as_padding():
+    actions = np.arange(7, dtype=np.float32)[:, None] * np.array([1.0, 10.0], dtype=np.float32)
+    episodes = np.array([0, 0, 0, 1, 1, 2, 2])  # the last two frames: one more episode
+    window, pad = action_windows(actions, episodes, 3)
+    assert window.shape == (7, 3, 2) and pad.shape == (7, 3)
+    np.testing.assert_array_equal(window[0, :, 0], [0, 1, 2])
+    np.testing.assert_array_equal(pad[0], [False, False, False])
+    np.testing.assert_array_equal(window[1, :, 0], [1, 2, 2])  # never reaches into episode 1
+    np.testing.assert_array_equal(pad[1], [False, False, True])
+    np.testing.assert_array_equal(window[4, :, 1], [40, 40, 40])
+    np.testing.assert_array_equal(pad[4], [False, True, True])
+    np.testing.assert_array_equal(window[5, :, 0], [5, 6, 6])
+    with pytest.raises(ValueError, match="7 actions but 6 episode indices"):
+        action_windows(actions, episodes[:-1], 3)
+
+
+def test_the_copy_holds_what_lerobots_delta_window_reads_for_every_frame(tiny_dataset, copy):
+    delta = LeRobotDataset(
+        "lcil/tiny", root=tiny_dataset, delta_timestamps={"action": [k / 10 for k in range(16)]}, video_backend="pyav"
+    )
+    rows = LeRobotDataset("lcil/tiny_train", root=copy, video_backend="pyav")
+    assert len(rows) == len(delta) > 0
+    for i in range(len(delta)):
+        a, b = delta[i], rows[i]
+        assert torch.equal(a["action"], b[ACTION_WINDOW]), i
+        assert torch.equal(a["action_is_pad"], b[ACTION_WINDOW_PAD]), i
+        assert torch.equal(a["observation.state"], b["observation.state"]) and a["task"] == b["task"]
+    assert bool(rows[len(rows) - 1][ACTION_WINDOW_PAD][1:].all())  # the last frame's window is all padding
+
+
+def test_the_copy_keeps_only_the_policys_columns_and_leaves_the_recording_alone(tiny_dataset, copy):
+    recorded = json.loads((tiny_dataset / "meta" / "info.json").read_text())["features"]
+    kept = json.loads((copy / "meta" / "info.json").read_text())["features"]
+    assert set(kept) == {*POLICY_COLUMNS, *INDEX_COLUMNS, ACTION_WINDOW, ACTION_WINDOW_PAD}
+    assert kept[ACTION_WINDOW]["shape"] == [16, recorded["action"]["shape"][0]]
+    assert "observation.images.top" in recorded and ACTION_WINDOW not in recorded
+    assert not (copy / "videos").exists()
+
+
+def test_the_copy_is_rebuilt_only_when_the_dataset_or_the_window_changes(tiny_dataset, copy):
+    data = next((copy / "data").glob("*/*.parquet"))
+    before = data.stat().st_mtime_ns
+    assert training_copy(tiny_dataset, horizon=16) == copy and data.stat().st_mtime_ns == before
+    other = tiny_dataset.with_name("tiny_h4")
+    shutil.copytree(tiny_dataset, other)
+    try:
+        short = training_copy(other, horizon=4)
+        info = json.loads((short / "meta" / "info.json").read_text())
+        assert info["features"][ACTION_WINDOW]["shape"][0] == 4
+        assert json.loads((short / "meta" / "lcil_source.json").read_text())["horizon"] == 4
+        training_copy(other, horizon=6)  # a new window width: the same folder, rebuilt
+        assert json.loads((short / "meta" / "info.json").read_text())["features"][ACTION_WINDOW]["shape"][0] == 6
+    finally:
+        shutil.rmtree(other)
+        shutil.rmtree(other.with_name("tiny_h4_train"), ignore_errors=True)
+
+
+def _loss(root, repo, indices, **overrides):
+    register_third_party_plugins()
+    torch.manual_seed(0)
+    meta = LeRobotDatasetMetadata(repo, root=root)
+    cfg = make_policy_config("lcil", device="cpu", **overrides)
+    policy = make_policy(cfg, ds_meta=meta)
+    pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
+    ds = LeRobotDataset(repo, root=root, delta_timestamps=resolve_delta_timestamps(cfg, meta), video_backend="pyav")
+    batch = pre(torch.utils.data.default_collate([ds[i] for i in indices]))
+    loss, parts = policy.forward(batch)
+    return loss.item(), parts
+
+
+def test_the_policy_scores_a_batch_the_same_from_either_window(tiny_dataset, copy):
+    indices = [0, 5, 17, 40, 63]
+    by_delta = _loss(tiny_dataset, "lcil/tiny", indices)
+    by_column = _loss(copy, "lcil/tiny_train", indices, action_window="column")
+    assert by_column[0] == pytest.approx(by_delta[0], rel=1e-6)
+    for key, value in by_delta[1].items():
+        assert by_column[1][key] == pytest.approx(value, rel=1e-5, abs=1e-7), key
+
+
+def test_a_window_of_the_wrong_width_or_an_unknown_source_is_a_clear_error(copy):
+    with pytest.raises(ValueError, match="action_window"):
+        LcilConfig(action_window="rows")
+    with pytest.raises(MalformedBatchError, match="lcil.action_window"):
+        _loss(copy, "lcil/tiny_train", [0, 1], action_window="column", horizon=8)
+
+
+def test_lerobot_train_runs_on_the_copy_and_lcil_train_on_the_first_episodes(tiny_dataset, copy, tmp_path):
+    proc = lerobot_train(copy, tmp_path / "stock", "--policy.action_window=column", "--log_freq=5", steps=10)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert re.search(r"step:10 .*loss_trajectory:", proc.stdout + proc.stderr)
+
+    out = tmp_path / "recipe"
+    args = ["--dataset", str(tiny_dataset), "--output", str(out), "--episodes", "8", "--steps", "6",
+            "--batch-size", "8", "--num-workers", "0", "--seed", "7"]
+    assert main(["train", *args]) == 0
+    config = json.loads((out / "checkpoints" / "last" / "pretrained_model" / "train_config.json").read_text())
+    assert config["dataset"]["episodes"] == list(range(8))
+    assert config["seed"] == 7 and config["policy"]["action_window"] == "column"
+    assert config["dataset"]["root"].endswith("tiny_train")
+
+
+def test_training_on_more_episodes_than_recorded_is_refused_before_any_work(tiny_dataset, tmp_path):
+    with pytest.raises(TrainError, match="holds 12 episodes, fewer than the 100 to train on"):
+        train(Recipe(episodes=100), tiny_dataset, tmp_path / "out")
+    with pytest.raises(TrainError, match="--episodes must be positive"):
+        train(Recipe(episodes=0), tiny_dataset, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_loader_bench_times_each_reader_and_refuses_a_missing_dataset(tiny_dataset, tmp_path, capsys):
+    out = tmp_path / "loader.json"
+    assert main(["bench", "loader", "--dataset", str(tiny_dataset), "--samples", "30", "--steps", "0", "--json", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert [r["samples"] for r in result["readers"]] == [20, 30, 30] and result["steps"] == []
+    assert all(r["ms_per_sample"] > 0 for r in result["readers"])
+    assert "one-row window" in capsys.readouterr().out
+    assert main(["bench", "loader", "--dataset", str(tmp_path / "none")]) == 2
+    assert "holds no recorded episodes" in capsys.readouterr().err
