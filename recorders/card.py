@@ -20,25 +20,68 @@ _STANDARD_DOCS = {
 }
 
 
+def size_category(rows: int) -> str:
+    """The Hub's ``size_categories`` bucket for a dataset of ``rows`` rows (frames)."""
+    for limit, name in ((1_000, "n<1K"), (10_000, "1K<n<10K"), (100_000, "10K<n<100K"), (1_000_000, "100K<n<1M"),
+                        (10_000_000, "1M<n<10M"), (100_000_000, "10M<n<100M")):
+        if rows < limit:
+            return name
+    return "n>100M"
+
+
+def _episode_summary(root: Path) -> tuple[Counter, Counter, Counter]:
+    """(commands by (seed, text), command kinds, sub-task actions): from lcil's columns where present.
+
+    A dataset a LeRobot tool rewrote may lack some of them; what is missing is not counted.
+    """
+    commands, kinds, actions = Counter(), Counter(), Counter()
+    wanted = ["episode_index", "lcil.command", "lcil.canonical_task", "lcil.scene_seed"]
+    for path in sorted((root / "data").glob("chunk-*/file-*.parquet")):
+        have = [c for c in wanted if c in pq.read_schema(path).names]
+        t = pq.read_table(path, columns=have)
+        cols = {c: t.column(c).to_pylist() for c in have}
+        seen = set()
+        for i, ep in enumerate(cols.get("episode_index", [])):
+            if ep in seen:
+                continue
+            seen.add(ep)
+            if "lcil.command" in cols and "lcil.scene_seed" in cols:
+                commands[(cols["lcil.scene_seed"][i], cols["lcil.command"][i])] += 1
+            if "lcil.canonical_task" in cols:
+                actions[cols["lcil.canonical_task"][i].split()[0]] += 1
+    for (_, cmd) in commands:
+        kinds["sorting" if cmd.startswith("put all") else "kitting"] += 1
+    return commands, kinds, actions
+
+
+def regenerate_card(root: Path, repo_id: str | None = None) -> Path:
+    """``lcil card``: the card of an existing dataset, from its metadata, data and run history."""
+    from recorders.layout import DatasetLayout, RecordError, display_path
+
+    layout = DatasetLayout.at(root)
+    if not layout.is_dataset():
+        raise RecordError(f"{root} is not a LeRobot dataset (it has no meta/info.json)")
+    repo_id = repo_id or f"{layout.root.parent.name}/{layout.root.name}"
+    context = {"runs": layout.runs(), "root_hint": display_path(layout.root), "name": layout.root.name,
+               "mcap_dir": str(layout.mcap_dir)}
+    path = write_card(layout.root, repo_id, context)
+    path.chmod(0o644)  # as every file of a dataset lcil writes (recorders.merge.make_shareable)
+    return path
+
+
 def write_card(root: Path, repo_id: str, context: dict) -> Path:
     """Write ``root/README.md`` from the dataset's metadata and data."""
     root = Path(root)
     info = json.loads((root / "meta" / "info.json").read_text())
-    commands, kinds, actions = Counter(), Counter(), Counter()
-    for path in sorted((root / "data").glob("chunk-*/file-*.parquet")):
-        t = pq.read_table(path, columns=["episode_index", "lcil.command", "lcil.canonical_task", "lcil.scene_seed"])
-        seen = {}
-        for ep, cmd, task, seed in zip(*(t.column(c).to_pylist() for c in t.column_names)):
-            if ep not in seen:
-                seen[ep] = True
-                commands[(seed, cmd)] += 1
-                actions[task.split()[0]] += 1
-    for (_, cmd), _n in commands.items():
-        kinds["sorting" if cmd.startswith("put all") else "kitting"] += 1
+    commands, kinds, actions = _episode_summary(root)
 
     lines = [
         "---",
         "license: apache-2.0",
+        "language:",
+        "- en",
+        "size_categories:",
+        f"- {size_category(int(info['total_frames']))}",
         "task_categories:",
         "- robotics",
         "tags:",
@@ -57,8 +100,7 @@ def write_card(root: Path, repo_id: str, context: dict) -> Path:
         "Franka Emika Panda with the Panda hand moves coloured cups into coloured bins. Each scene gets one "
         "sorting or kitting command (\"put all the red cups in the blue bin\", \"put two cups in the green "
         "bin\"), expanded into pick and place sub-tasks; **each episode is one sub-task**, and its frames' "
-        "`task` is the sub-task instruction. Recorded with lcil (`lcil record`); "
-        "every command also has an MCAP log in the sibling folder `" + context.get("name", root.name) + ".mcap/`.",
+        "`task` is the sub-task instruction. Recorded with lcil (`lcil record`). " + _logs_line(context, root),
         "",
         "## Contents",
         "",
@@ -96,6 +138,16 @@ def write_card(root: Path, repo_id: str, context: dict) -> Path:
         "Joint and gripper names are in `meta/info.json` (`names`). Units: radians, metres, seconds.",
         "",
     ]
+    lines += [
+        "## Dataset structure",
+        "",
+        "[meta/info.json](meta/info.json), as LeRobot wrote it:",
+        "",
+        "```json",
+        json.dumps(info, indent=4),
+        "```",
+        "",
+    ]
     runs = context.get("runs", [])
     if runs:
         lines += ["## Recording runs", "", "| when | command line | episodes | failed sub-tasks | seconds |", "|---|---|---|---|---|"]
@@ -105,9 +157,35 @@ def write_card(root: Path, repo_id: str, context: dict) -> Path:
                 f"{r.get('failed_subtasks', 0)} | {r.get('seconds', '')} |"
             )
         lines.append("")
+    lines += [
+        "## Citation",
+        "",
+        "The task, the scenes and the policy follow the thesis *Imitation Learning for Sequential Manipulation "
+        "Tasks: Leveraging Language and Perception*. The recorder and this dataset:",
+        "",
+        "```bibtex",
+        "@software{lcil,",
+        "  title = {lcil: language-conditioned imitation learning on LeRobot},",
+        "  note = {Simulated pick-and-place demonstrations with language labels, LeRobot dataset format " + str(info.get("codebase_version")) + "},",
+        "  license = {Apache-2.0}",
+        "}",
+        "```",
+        "",
+        "The card is regenerated by `lcil card " + context.get("root_hint", str(root)) + "` (LeRobot's own tools "
+        "write none or their generic one).",
+        "",
+    ]
     path = root / "README.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def _logs_line(context: dict, root: Path) -> str:
+    folder = Path(context["mcap_dir"]) if context.get("mcap_dir") else None
+    logs = len(list(folder.glob("scene-*.mcap"))) if folder is not None and folder.is_dir() else 0
+    if logs:
+        return f"Each command's MCAP log ({logs} in all) is in the sibling folder `{folder.name}/`."
+    return "No MCAP logs lie next to this copy of the dataset."
 
 
 def _robot_section(context: dict) -> list[str]:

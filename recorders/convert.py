@@ -6,12 +6,13 @@ content as the one recorded directly (the same code writes both).
 
 from __future__ import annotations
 
+import json
 import shutil
 import time
 from pathlib import Path
 
-from recorders.layout import DatasetLayout, RecordError
-from recorders.mcap_log import LogError, read_log
+from recorders.layout import DatasetLayout, RecordError, display_path
+from recorders.mcap_log import LogError, log_path, read_log
 
 
 def _image_size(record, settings: dict) -> tuple[int, int]:
@@ -72,12 +73,14 @@ def convert(logs: list[Path], out: Path, repo_id: str | None = None, vcodec: str
             raise RecordError(f"no such log file or folder: {item}")
     if not paths:
         raise RecordError(f"no .mcap files in {', '.join(map(str, logs))}")
-    settings = []
+    settings, seeds = [], []
     for p in paths:  # read every log before touching anything
         try:
-            settings.append(read_log(p)[1])
+            record, setting = read_log(p)
         except LogError as exc:
             raise RecordError(str(exc)) from exc
+        settings.append(setting)
+        seeds.append(record.seed)
     layout = DatasetLayout.at(out)
     layout.check_writable()
     repo_id = repo_id or f"{layout.root.parent.name or 'lcil'}/{layout.root.name}"
@@ -86,32 +89,38 @@ def convert(logs: list[Path], out: Path, repo_id: str | None = None, vcodec: str
         shard = layout.shard("converted")
         episodes = convert_logs(paths, shard, vcodec=vcodec)
         if layout.is_dataset():
-            import json
-
             check_compatible(layout.info(), json.loads((shard / "meta" / "info.json").read_text()), "the logs")
             present = set(dataset_seeds(layout.root))
             clash = sorted(present & set(dataset_seeds(shard)))
             if clash:
                 raise RecordError(f"{layout.root} already holds scene seeds {clash[:5]}{'...' if len(clash) > 5 else ''}")
+        # The logs join the dataset's own log folder (as a recording's do), so the card
+        # is true, the dataset travels with its logs, and a later lcil record into it
+        # continues after their seeds instead of recording them again.
+        for path, seed in zip(paths, seeds, strict=True):
+            target = log_path(layout.mcap_dir, seed)
+            if target.resolve() != path.resolve():
+                tmp = target.with_name(f".{target.name}.tmp")
+                shutil.copyfile(path, tmp)
+                tmp.replace(target)
+        this_run = {
+            "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
+            "argv": "lcil convert",
+            "episodes": episodes,
+            # The logs' recording settings (the card names their visual model).
+            "settings": settings[0] if all(x == settings[0] for x in settings) else {
+                "visual": ", ".join(sorted({x.get("visual", "unknown") for x in settings}))
+            },
+        }
+        runs = layout.runs()
         merge_and_swap(
             layout,
             [shard],
             repo_id,
-            {
-                "runs": [
-                    {
-                        "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
-                        "argv": "lcil convert",
-                        "episodes": episodes,
-                        # The logs' recording settings (the card names their visual model).
-                        "settings": settings[0] if all(x == settings[0] for x in settings) else {
-                            "visual": ", ".join(sorted({x.get("visual", "unknown") for x in settings}))
-                        },
-                    }
-                ],
-                "name": layout.root.name,
-            },
+            {"runs": [*runs, this_run], "root_hint": display_path(layout.root), "name": layout.root.name,
+             "mcap_dir": str(layout.mcap_dir)},
         )
+        layout.add_run(this_run)
         if layout.staging.exists():
             shutil.rmtree(layout.staging)
     return episodes

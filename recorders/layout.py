@@ -24,6 +24,14 @@ class RecordError(RuntimeError):
     """A recording request that cannot be carried out; the message says why."""
 
 
+def display_path(path: Path) -> str:
+    """``path`` as the user would type it here: relative to the working folder where it lies below it."""
+    try:
+        return str(Path(path).relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
 @dataclass(frozen=True)
 class DatasetLayout:
     root: Path
@@ -47,6 +55,16 @@ class DatasetLayout:
     @property
     def runs_file(self) -> Path:
         return self.mcap_dir / "runs.jsonl"
+
+    def runs(self) -> list[dict]:
+        """Every run that wrote this dataset (recordings, conversions), oldest first."""
+        if not self.runs_file.exists():
+            return []
+        return [json.loads(line) for line in self.runs_file.read_text().splitlines() if line.strip()]
+
+    def add_run(self, entry: dict) -> None:
+        with open(self.runs_file, "a") as f:
+            f.write(json.dumps(entry) + "\n")
 
     def shard(self, name: str) -> Path:
         return self.staging / "shards" / name

@@ -15,7 +15,6 @@ Guarantees, and how:
 
 from __future__ import annotations
 
-import json
 import shutil
 import sys
 import time
@@ -27,7 +26,7 @@ from lcil.demos.records import reason_kind
 from lcil.demos.rollout import DemoSettings
 from lcil.parallel import processes
 from recorders.blocks import WORKER_PRELOAD, SceneResult, complete_marker, record_block, record_block_afresh, scene_result, settings_dict
-from recorders.layout import DatasetLayout, RecordError
+from recorders.layout import DatasetLayout, RecordError, display_path
 from recorders.mcap_log import log_path, read_log
 from recorders.planning import ScenePlan, logged_seeds, partition, plan_scenes
 
@@ -138,17 +137,17 @@ def record(request: RecordRequest) -> RunSummary:
         shards = _record_rounds(layout, request, plans, summary)
         from recorders.merge import merge_and_swap
 
-        runs = _read_runs(layout)
+        runs = layout.runs()
         summary.seconds = time.time() - started
         this_run = _run_entry(request, summary)
         merge_and_swap(
             layout,
             recovered_shards + shards,
             request.dataset_repo_id,
-            {"runs": [*runs, this_run], "root_hint": _display_path(layout.root), "name": layout.root.name},
+            {"runs": [*runs, this_run], "root_hint": display_path(layout.root), "name": layout.root.name,
+             "mcap_dir": str(layout.mcap_dir)},
         )
-        with open(layout.runs_file, "a") as f:
-            f.write(json.dumps(this_run) + "\n")
+        layout.add_run(this_run)
         if layout.staging.exists():
             shutil.rmtree(layout.staging)
     summary.seconds = time.time() - started
@@ -281,12 +280,6 @@ def _run_blocks_on_ray(request, blocks, roots, layout, summary, on_event) -> lis
     return [r if ok and complete_marker(r).exists() else None for r, ok in zip(roots, finished)]
 
 
-def _read_runs(layout: DatasetLayout) -> list[dict]:
-    if not layout.runs_file.exists():
-        return []
-    return [json.loads(line) for line in layout.runs_file.read_text().splitlines() if line.strip()]
-
-
 def _run_entry(request: RecordRequest, summary: RunSummary) -> dict:
     return {
         "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
@@ -304,11 +297,3 @@ def _run_entry(request: RecordRequest, summary: RunSummary) -> dict:
         "nodes": dict(summary.nodes),
         "settings": settings_dict(request.settings),
     }
-
-
-def _display_path(path: Path) -> str:
-    try:
-        return str(path.relative_to(Path.cwd()))
-    except ValueError:
-        return str(path)
-

@@ -41,6 +41,13 @@ def cmd_convert(args) -> int:
     return 0
 
 
+def cmd_card(args) -> int:
+    from recorders.card import regenerate_card
+
+    print(f"wrote {regenerate_card(Path(args.dataset), args.repo_id)}")
+    return 0
+
+
 def cmd_bench_record(args) -> int:
     from recorders.bench import bench_record
 
@@ -86,6 +93,11 @@ def register(sub) -> None:
     conv.add_argument("--repo-id", default=None)
     conv.add_argument("--vcodec", default=None, help="video codec: h264 (default) or libsvtav1")
     conv.set_defaults(func=cmd_convert)
+
+    card = sub.add_parser("card", help="(re)write a dataset's card, README.md, e.g. after a LeRobot tool rewrote the dataset")
+    card.add_argument("dataset", help="dataset root")
+    card.add_argument("--repo-id", default=None, help="LeRobot repo id (default: <parent>/<name> of the root)")
+    card.set_defaults(func=cmd_card)
 
 
 def register_bench(bench_sub) -> None:

@@ -178,6 +178,45 @@ def test_convert_repackages_logs_into_the_same_dataset(recorded, tmp_path):
     da, db = load(root, "lcil/pick_place"), load(out, "lcil/converted")
     assert np.array_equal(da[17]["observation.images.top"].numpy(), db[17]["observation.images.top"].numpy())
     assert_shareable(out)
+    # The converted dataset carries its logs, and its card's load snippet runs as printed.
+    logs = sorted(p.name for p in root.with_name("pick_place.mcap").glob("scene-*.mcap"))
+    assert sorted(p.name for p in out.with_name("converted.mcap").glob("scene-*.mcap")) == logs
+    card = (out / "README.md").read_text()
+    assert f"({len(logs)} in all) is in the sibling folder `converted.mcap/`" in card
+    assert "staging" not in card
+    assert_card_snippet_loads(card, Path.cwd(), episodes=9)
+
+
+def assert_card_snippet_loads(card: str, cwd: Path, episodes: int) -> None:
+    """Run the card's Python block as a user would, from the folder the card was written in."""
+    snippet = card.split("```python\n", 1)[1].split("```", 1)[0]
+    check = snippet + f"\nassert ds.num_episodes == {episodes}, ds.num_episodes\nprint('loaded', ds.num_episodes)\n"
+    proc = subprocess.run([sys.executable, "-c", check], cwd=cwd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0 and f"loaded {episodes}" in proc.stdout, proc.stderr[-2000:]
+
+
+def test_lcil_card_rewrites_the_card_of_a_dataset_a_lerobot_tool_rewrote(recorded, tmp_path):
+    from lerobot.datasets.dataset_tools import remove_feature
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root, _ = recorded
+    edited = tmp_path / "lcil" / "edited"
+    remove_feature(LeRobotDataset("lcil/pick_place", root=root, video_backend="pyav"), feature_names=["lcil.command"],
+                   output_dir=edited, repo_id="lcil/edited")
+    assert not (edited / "README.md").exists()  # LeRobot's editing tools write no card
+    proc = run_lcil("card", str(edited))
+    assert f"wrote {edited / 'README.md'}" in proc.stdout
+    card = (edited / "README.md").read_text()
+    front = card.split("---\n")[1]
+    assert "language:\n- en" in front and "size_categories:\n- n<1K" in front and "robotics" in front
+    assert "# lcil/edited" in card and "## Citation" in card and "@software{lcil," in card
+    assert '"robot_type": "franka_panda"' in card  # the info.json summary
+    assert "`lcil.command`" not in card and "No MCAP logs lie next to this copy" in card
+    assert oct((edited / "README.md").stat().st_mode & 0o777) == "0o644"
+    assert_card_snippet_loads(card, Path.cwd(), episodes=9)
+
+    missing = run_lcil("card", str(tmp_path / "nothing"), check=False)
+    assert missing.returncode == 2 and "is not a LeRobot dataset" in missing.stderr
 
 
 def test_same_seeds_give_the_same_episodes_with_any_worker_count(tmp_path):
@@ -390,3 +429,16 @@ def test_stock_act_trains_on_the_dataset_without_conversion(recorded, tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "step:2" in proc.stdout + proc.stderr
     assert (tmp_path / "act" / "checkpoints" / "last" / "pretrained_model" / "model.safetensors").exists()
+
+
+def test_lerobot_dataset_viz_saves_an_episode(recorded, tmp_path):
+    """LeRobot's viewer (its viz extra, rerun-sdk, is in the environment) on a recorded episode."""
+    root, _ = recorded
+    proc = subprocess.run(
+        [str(Path(sys.executable).parent / "lerobot-dataset-viz"), "--repo-id", "lcil/pick_place", "--root", str(root),
+         "--episode-index", "0", "--save", "1", "--output-dir", str(tmp_path), "--num-workers", "0"],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    saved = list(tmp_path.glob("*.rrd"))
+    assert len(saved) == 1 and saved[0].stat().st_size > 10_000, proc.stdout[-1000:]
