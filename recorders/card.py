@@ -207,6 +207,8 @@ def _robot_section(context: dict) -> list[str]:
         f"{', '.join(f'{v:g}' for v in robot.VELOCITY_LIMIT)} rad/s and the grasp under the hand's "
         f"{robot.GRIP_FORCE_LIMIT:g} N continuous force (tested).",
         "- The camera looks straight down from 1.4 m above the table point (0.5, 0) m in the robot's base frame "
-        "(image up = +x, away from the robot; image right = -y), 24.2 degrees vertical field of view.",
+        "(image up = +x, away from the robot; image right = -y), 24.2 degrees vertical field of view. Each "
+        "episode's intrinsics (K, no distortion) and camera pose in the base frame (OpenCV camera axes) are in "
+        "`meta/calibration.json`, keyed by camera feature and episode index.",
         "",
     ]

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 
+from recorders.calibration import write_calibration
 from recorders.card import write_card
 from recorders.layout import DatasetLayout, RecordError
 from recorders.lerobot_sink import comparable_features
@@ -67,6 +68,7 @@ def merge_and_swap(layout: DatasetLayout, shard_roots: list[Path], repo_id: str,
             aggr_root=merged,
             video_files_size_in_mb=VIDEO_FILE_MB,  # the shards' size: files are copied, not remuxed into ever larger ones
         )
+    write_calibration(merged)
     write_card(merged, repo_id, card_context)
     make_shareable(merged)
     layout.swap_in(merged)
