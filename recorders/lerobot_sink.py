@@ -10,6 +10,7 @@ treat every ``observation.*`` key as an input, and these are labels.
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 from contextlib import contextmanager
@@ -19,6 +20,7 @@ import numpy as np
 
 from lcil.demos.records import CommandRecord, EpisodeRecord
 from lcil.scene.object_table import FEATURE_NAMES, SLOTS
+from lcil.scene import robot
 from lcil.scene.robot import ACTION_NAMES, ROBOT_TYPE, STATE_NAMES
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -54,11 +56,28 @@ FEATURE_DOCS = {
 }
 
 
+def _robot_values(meaning: str) -> dict:
+    """What a robot vector means, beside its names: units and the datasheet's range per value."""
+    return {
+        "meaning": meaning,
+        "units": ["rad"] * len(robot.JOINTS) + ["m"],
+        "lower": [*map(float, robot.JOINT_LOWER), 0.0],
+        "upper": [*map(float, robot.JOINT_UPPER), float(robot.MAX_OPENING)],
+    }
+
+
+STATE_INFO = _robot_values("measured: the Panda's 7 joint angles and the width between the hand's fingers")
+ACTION_INFO = _robot_values(
+    "absolute targets for the next control step (not deltas): 7 joint positions for lcil's joint position "
+    "servos, and the hand's width"
+)
+
+
 def dataset_features(height: int, width: int) -> dict[str, dict]:
     """LeRobot feature spec for images of ``height`` x ``width``."""
     return {
-        "observation.state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES},
-        "action": {"dtype": "float32", "shape": (8,), "names": ACTION_NAMES},
+        "observation.state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES, "info": STATE_INFO},
+        "action": {"dtype": "float32", "shape": (8,), "names": ACTION_NAMES, "info": ACTION_INFO},
         IMAGE_KEY: {"dtype": "video", "shape": (height, width, 3), "names": ["height", "width", "channels"]},
         "observation.environment_state": {
             "dtype": "float32",
@@ -69,7 +88,7 @@ def dataset_features(height: int, width: int) -> dict[str, dict]:
         "lcil.target_mask": {"dtype": "float32", "shape": (SLOTS,), "names": [f"slot{s}" for s in range(SLOTS)]},
         "lcil.phase": {"dtype": "float32", "shape": (1,), "names": None},
         "lcil.phase_step": {"dtype": "float32", "shape": (1,), "names": None},
-        "lcil.start_state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES},
+        "lcil.start_state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES, "info": STATE_INFO},
         "lcil.scene_seed": {"dtype": "int64", "shape": (1,), "names": None},
         "lcil.subtask_index": {"dtype": "int64", "shape": (1,), "names": None},
         "lcil.subtask_count": {"dtype": "int64", "shape": (1,), "names": None},
@@ -81,7 +100,13 @@ def dataset_features(height: int, width: int) -> dict[str, dict]:
 def comparable_features(features: dict[str, dict]) -> dict[str, tuple]:
     """Feature spec reduced to what must match for two datasets to be merged."""
     return {
-        k: (v["dtype"], tuple(v["shape"]), tuple(v["names"]) if v.get("names") else None)
+        k: (
+            v["dtype"],
+            tuple(v["shape"]),
+            tuple(v["names"]) if v.get("names") else None,
+            # LeRobot merges only datasets whose features match whole (video encoder info aside).
+            json.dumps(v["info"], sort_keys=True) if v.get("info") and v["dtype"] != "video" else None,
+        )
         for k, v in features.items()
         if k not in ("timestamp", "frame_index", "episode_index", "index", "task_index")
     }
