@@ -68,6 +68,25 @@ def cmd_bench_loader(args) -> int:
     return 0
 
 
+def cmd_bench_curve(args) -> int:
+    from lcil.evaluation import curve
+    from lcil.evaluation.metrics import strict_json
+    from lcil.training.recipe import TrainError
+
+    try:
+        sizes = [int(v) for v in args.episodes.split(",")]
+    except ValueError as exc:
+        raise TrainError(f"--episodes must be sizes separated by commas, e.g. 250,500,1000; got {args.episodes!r}") from exc
+    out = Path(args.out)
+    points = curve.learning_curve(
+        Path(args.dataset), out, sizes, seed=args.seed, scenes=args.scenes, workers=args.workers, steps=args.steps
+    )
+    print(curve.markdown(points))
+    print(f"plot: {curve.plot(points, out / 'learning_curve.png')}")
+    (out / "learning_curve.json").write_text(strict_json(curve.as_dict(points), indent=2))
+    return 0
+
+
 def register(sub) -> None:
     tr = sub.add_parser("train", help="train the lcil policy with stock lerobot-train (the make train recipe)")
     tr.add_argument("--dataset", default=str(DATASET))
@@ -86,6 +105,16 @@ def register(sub) -> None:
 
 
 def register_bench(bench_sub) -> None:
+    bc = bench_sub.add_parser("curve", help="learning curve: the make train recipe on the first N episodes, then lcil eval")
+    bc.add_argument("--dataset", default=str(DATASET))
+    bc.add_argument("--out", default="outputs/curve", help="one folder per size (episodes-N/train, episodes-N/eval)")
+    bc.add_argument("--episodes", default="250,500,1000,2000", help="training set sizes, comma-separated")
+    bc.add_argument("--seed", type=int, default=Recipe.seed)
+    bc.add_argument("--scenes", type=int, default=600)
+    bc.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    bc.add_argument("--steps", type=int, default=Recipe.steps, help="training steps per size (the recipe's)")
+    bc.set_defaults(func=cmd_bench_curve)
+
     bl = bench_sub.add_parser("loader", help="where a training step's time goes: LeRobot's reader and lerobot-train steps")
     bl.add_argument("--dataset", default=str(DATASET))
     bl.add_argument("--samples", type=int, default=500, help="samples read per reader")

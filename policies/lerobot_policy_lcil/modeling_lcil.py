@@ -197,11 +197,10 @@ class LcilPolicy(PreTrainedPolicy):
         # training reads it, and training always has the dataset's statistics.
         amean, astd = torch.zeros(self.state_dim), torch.ones(self.state_dim)
         stats = (dataset_stats or {}).get(ACTION)
+        self._action_stats = stats is not None
         if stats is not None:
             amean = torch.as_tensor(stats["mean"], dtype=torch.float32).reshape(-1)
             astd = torch.as_tensor(stats["std"], dtype=torch.float32).reshape(-1)
-        elif config.action_window == "column":
-            raise ValueError("action_window='column' needs the dataset's action statistics (dataset_stats['action'])")
         self.register_buffer("action_mean", amean, persistent=False)
         self.register_buffer("action_std", astd, persistent=False)
         self.reset()
@@ -268,6 +267,11 @@ class LcilPolicy(PreTrainedPolicy):
         c = self.config
         if c.action_window == "delta":
             return _require(batch, ACTION, (c.horizon, self.state_dim)), _require(batch, "action_is_pad", (c.horizon,))
+        if not self._action_stats:
+            raise MalformedBatchError(
+                "action_window='column' trains on the dataset's action statistics; build the policy with "
+                "dataset_stats (lerobot-train does)"
+            )
         device = batch[OBS_STATE].device
         window = _require(batch, ACTION_WINDOW, (c.horizon, self.state_dim)).to(device)
         pad = _require(batch, ACTION_WINDOW_PAD, (c.horizon,)).to(device).bool()

@@ -157,3 +157,20 @@ def test_the_loader_bench_times_each_reader_and_refuses_a_missing_dataset(tiny_d
     assert "one-row window" in capsys.readouterr().out
     assert main(["bench", "loader", "--dataset", str(tmp_path / "none")]) == 2
     assert "holds no recorded episodes" in capsys.readouterr().err
+
+
+def test_the_learning_curve_trains_and_scores_each_size_once(tiny_dataset, tmp_path):
+    out = tmp_path / "curve"
+    args = ["bench", "curve", "--dataset", str(tiny_dataset), "--out", str(out), "--episodes", "8,4",
+            "--steps", "4", "--scenes", "2", "--workers", "1"]
+    assert main(args) == 0
+    points = json.loads((out / "learning_curve.json").read_text())
+    assert [p["episodes"] for p in points] == [4, 8]
+    assert all(0.0 <= p["task_completion"] <= p["task_completion_thesis"] <= 1.0 for p in points)
+    config = json.loads((out / "episodes-4" / "train" / "checkpoints" / "last" / "pretrained_model" / "train_config.json").read_text())
+    assert config["dataset"]["episodes"] == [0, 1, 2, 3] and config["steps"] == 4
+    assert (out / "learning_curve.png").stat().st_size > 5_000
+    stamp = (out / "episodes-8" / "eval" / "metrics.json").stat().st_mtime_ns
+    assert main(args) == 0  # nothing is redone
+    assert (out / "episodes-8" / "eval" / "metrics.json").stat().st_mtime_ns == stamp
+    assert main([*args[:7], "20", *args[8:]]) == 2  # more episodes than recorded: refused
