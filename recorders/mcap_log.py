@@ -7,7 +7,11 @@ Topics (schema):
   /lcil/subtask/text   foxglove.Log          the sub-task instruction, for viewers
   /robot               lcil.RobotFrame       per frame: state and action
   /camera/top          foxglove.RawImage     per frame: rgb8 pixels (lossless)
-  /camera/top/objects  foxglove.ImageAnnotations  object boxes at each sub-task start
+  /camera/top/objects  foxglove.ImageAnnotations  per frame: the object boxes of that frame
+
+An MCAP metadata record "lcil" repeats what outside tools look for (scene seed,
+command, fps, robot type, the world, the settings, lcil's version). Message times
+lie on a real timeline from ``timeline_origin_ns`` (see ``write_log``).
 
 Images are raw rgb8 so that a log converts to exactly the frames recorded directly;
 the MCAP chunks are zstd-compressed, which shrinks the flat-coloured base64 pixel
@@ -21,8 +25,10 @@ commands that survives a killed recorder.
 from __future__ import annotations
 
 import base64
+import importlib.metadata
 import json
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -31,6 +37,7 @@ from mcap.writer import CompressionType, Writer
 
 from lcil.scene.objects import SceneSpec, decode_class
 from lcil.demos.records import CommandRecord, EpisodeRecord
+from lcil.scene.robot import ROBOT_TYPE
 from recorders.mcap_schemas import SCHEMAS
 
 LOG_PATTERN = "scene-{seed:07d}.mcap"
@@ -68,36 +75,60 @@ class _JsonWriter:
         self.writer.finish()
 
 
-def write_log(record: CommandRecord, path: Path, settings: dict | None = None) -> Path:
-    """Write ``record`` to ``path`` atomically (temporary file, then rename)."""
+def write_log(record: CommandRecord, path: Path, settings: dict | None = None, origin_ns: int | None = None) -> Path:
+    """Write ``record`` to ``path`` atomically (temporary file, then rename).
+
+    The log sits on a real timeline: its first frame at ``origin_ns`` (default: the
+    wall clock as the command's recording ended, less its duration), so several logs
+    opened together in Foxglove follow one another. Everything but that origin is a
+    function of the scene seed: ``read_log`` returns times relative to it, and the
+    origin is in the header and the metadata record.
+    """
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp")
     frame_ns = 1_000_000_000 // record.fps
+    frames = sum(ep.length for ep in record.episodes)
+    origin = time.time_ns() - frames * frame_ns if origin_ns is None else int(origin_ns)
     with open(tmp, "wb") as stream:
         w = _JsonWriter(stream)
         scene = record.scene.to_dict()
-        w.write(
-            "/lcil/scene",
-            "lcil.Scene",
-            0,
+        header = {
+            "scene": scene,
+            "command": record.command,
+            "command_kind": record.command_kind,
+            "subtask_count": record.subtask_count,
+            "fps": record.fps,
+            "robot_type": ROBOT_TYPE,
+            "timeline_origin_ns": origin,
+            "settings": settings or {},
+        }
+        # Where outside MCAP tools look first (MCAP metadata: string to string).
+        w.writer.add_metadata(
+            "lcil",
             {
-                "scene": scene,
+                "scene_seed": str(record.scene.seed),
                 "command": record.command,
                 "command_kind": record.command_kind,
-                "subtask_count": record.subtask_count,
-                "fps": record.fps,
-                "settings": settings or {},
+                "fps": str(record.fps),
+                "robot_type": ROBOT_TYPE,
+                "timeline_origin_ns": str(origin),
+                "lcil_version": _version(),
+                "world": json.dumps(scene, sort_keys=True),
+                "settings": json.dumps(settings or {}, sort_keys=True),
             },
         )
-        w.write("/lcil/command", "foxglove.Log", 0, _log(0, record.command, "command"))
+        w.write("/lcil/scene", "lcil.Scene", origin, header)
+        w.write("/lcil/command", "foxglove.Log", origin, _log(origin, record.command, "command"))
         t = 0
         for ep in record.episodes:
-            t_ns = t * frame_ns
+            t_ns = origin + t * frame_ns
             w.write("/lcil/subtask", "lcil.SubTask", t_ns, _subtask_message(ep))
             w.write("/lcil/subtask/text", "foxglove.Log", t_ns, _log(t_ns, ep.task, "subtask"))
-            w.write("/camera/top/objects", "foxglove.ImageAnnotations", t_ns, _annotations(ep, t_ns))
             for k in range(ep.length):
-                t_ns = t * frame_ns
+                t_ns = origin + t * frame_ns
+                # The boxes of the frame they annotate, at its time (readers that match
+                # annotations to frames by time find one per frame).
+                w.write("/camera/top/objects", "foxglove.ImageAnnotations", t_ns, _annotations(ep, t_ns))
                 w.write(
                     "/robot",
                     "lcil.RobotFrame",
@@ -130,6 +161,13 @@ def _raw_image_json(image: np.ndarray, t_ns: int) -> bytes:
         {"timestamp": _time(t_ns), "frame_id": "top", "width": w, "height": h, "encoding": "rgb8", "step": w * 3}
     )
     return b"".join([head[:-1].encode(), b', "data": "', base64.b64encode(np.ascontiguousarray(image).data), b'"}'])
+
+
+def _version() -> str:
+    try:
+        return importlib.metadata.version("lcil")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
 
 
 def _log(t_ns: int, text: str, name: str) -> dict:
@@ -205,6 +243,8 @@ def read_log(path: Path) -> tuple[CommandRecord, dict]:
     header = next((m for topic, _, m in messages if topic == "/lcil/scene"), None)
     if header is None:
         raise LogError(f"{path}: no /lcil/scene message; not an lcil command log")
+    origin = int(header.get("timeline_origin_ns", 0))  # logs before the real timeline start at 0
+    messages = [(topic, t_ns - origin, m) for topic, t_ns, m in messages]
     record = CommandRecord(
         scene=SceneSpec.from_dict(header["scene"]),
         command=header["command"],

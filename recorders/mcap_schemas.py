@@ -123,6 +123,8 @@ SCHEMAS: dict[str, dict] = {
             "command_kind": {"enum": ["sorting", "kitting"]},
             "subtask_count": {"type": "integer"},
             "fps": {"type": "integer"},
+            "robot_type": {"type": "string", "description": "LeRobot's robot_type of the recording"},
+            "timeline_origin_ns": {"type": "integer", "description": "log time of the command's first frame"},
             "settings": {"type": "object"},
         },
     },
@@ -158,3 +160,19 @@ SCHEMAS: dict[str, dict] = {
         },
     },
 }
+
+
+def _require_all(schema: dict) -> dict:
+    """Every object's properties are required (the writer always writes them all): readers
+    that validate, such as strict JSON-schema decoders, can rely on each field."""
+    if schema.get("type") == "object" and "properties" in schema:
+        schema["required"] = list(schema["properties"])
+        for value in schema["properties"].values():
+            _require_all(value)
+    if isinstance(schema.get("items"), dict):
+        _require_all(schema["items"])
+    return schema
+
+
+for _schema in SCHEMAS.values():
+    _require_all(_schema)

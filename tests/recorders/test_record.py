@@ -176,6 +176,37 @@ def test_mcap_logs_round_trip_the_dataset(recorded):
     assert offset == len(states)
 
 
+def test_every_log_message_validates_against_its_schema_on_one_timeline(recorded):
+    """What outside MCAP readers see: schemas with required fields, a metadata record,
+    real log times, and the object boxes at the rate of the frames they annotate."""
+    import jsonschema
+    from mcap.reader import make_reader
+
+    root, _ = recorded
+    for path in sorted(root.with_name("pick_place.mcap").glob("scene-*.mcap")):
+        with open(path, "rb") as stream:
+            reader = make_reader(stream)
+            metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+            times, counts = {}, {}
+            for schema, channel, message in reader.iter_messages(log_time_order=True):
+                data = json.loads(message.data)
+                jsonschema.validate(data, json.loads(schema.data))
+                assert schema.data and "required" in json.loads(schema.data), schema.name
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+                times.setdefault(channel.topic, []).append(message.log_time)
+                if channel.topic == "/lcil/scene":
+                    header = data
+        lcil = metadata["lcil"]
+        assert lcil["robot_type"] == header["robot_type"] == "franka_panda" and lcil["fps"] == "10"
+        assert int(lcil["scene_seed"]) == header["scene"]["seed"] and lcil["command"] == header["command"]
+        assert json.loads(lcil["world"]) == header["scene"] and lcil["lcil_version"]
+        origin = int(lcil["timeline_origin_ns"])
+        assert origin == header["timeline_origin_ns"] > 1_700_000_000 * 10**9  # a real time, not 1970
+        assert min(min(t) for t in times.values()) == origin
+        assert counts["/camera/top/objects"] == counts["/robot"] == counts["/camera/top"]
+        assert times["/camera/top/objects"] == times["/camera/top"]
+
+
 def test_convert_repackages_logs_into_the_same_dataset(recorded, tmp_path):
     root, _ = recorded
     out = tmp_path / "lcil" / "converted"
