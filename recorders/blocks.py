@@ -36,6 +36,7 @@ def record_block(
     shard_root: Path,
     log_dir: Path,
     vcodec: str,
+    log_images: str | None,
     report,
 ) -> None:
     """Record the block's scenes in order into a new shard, committing a log per scene."""
@@ -45,21 +46,21 @@ def record_block(
     sink = LeRobotSink(shard_root, "lcil/shard", settings.fps, settings.camera.height, settings.camera.width, vcodec)
     for plan in block:
         record = record_command(plan.seed, settings, max_subtasks=plan.cap)
-        write_log(record, log_path(log_dir, plan.seed), settings=settings_dict(settings))
+        write_log(record, log_path(log_dir, plan.seed), settings=settings_dict(settings), images=log_images)
         sink.add(record)
         report(("scene", plan.seed, scene_result(record)))
     sink.finalize()
     complete_marker(shard_root).write_text("")
 
 
-def record_block_afresh(block, settings, shard_root, log_dir, vcodec, report) -> None:
+def record_block_afresh(block, settings, shard_root, log_dir, vcodec, log_images, report) -> None:
     """:func:`record_block` from an empty shard: a retried block (its worker or node
     died) starts over and rewrites its logs, so no seed lands twice."""
     shard_root = Path(shard_root)
     complete_marker(shard_root).unlink(missing_ok=True)
     if shard_root.exists():
         shutil.rmtree(shard_root)
-    record_block(block, settings, shard_root, log_dir, vcodec, report)
+    record_block(block, settings, shard_root, log_dir, vcodec, log_images, report)
 
 
 def complete_marker(shard_root: Path) -> Path:

@@ -6,17 +6,19 @@ Topics (schema):
   /lcil/subtask        lcil.SubTask          per sub-task: instruction, labels, outcome
   /lcil/subtask/text   foxglove.Log          the sub-task instruction, for viewers
   /robot               lcil.RobotFrame       per frame: state and action
-  /camera/top          foxglove.RawImage     per frame: rgb8 pixels (lossless)
+  /camera/top          foxglove.CompressedVideo  per frame: one H.264 access unit (default)
+                       or foxglove.RawImage  per frame: rgb8 pixels (lossless, --log-images raw)
   /camera/top/objects  foxglove.ImageAnnotations  per frame: the object boxes of that frame
 
 An MCAP metadata record "lcil" repeats what outside tools look for (scene seed,
 command, fps, robot type, the world, the settings, lcil's version). Message times
 lie on a real timeline from ``timeline_origin_ns`` (see ``write_log``).
 
-Images are raw rgb8 so that a log converts to exactly the frames recorded directly;
-the MCAP chunks are zstd-compressed, which shrinks the flat-coloured base64 pixel
-text as well as PNG would (8.5 KB per 240x320 frame) at a sixth of PNG's cost
-(0.34 against 2.0 ms a frame, measured here).
+Images are H.264 by default (``recorders.mcap_video``): about 1.6 KB a 240x320
+frame against the dataset mp4's 2.7 KB, where raw rgb8 in zstd chunks took 8.5 KB
+and its base64 JSON text made logs 2.8x the mp4; a log then converts to a dataset
+within the codec's loss. Raw rgb8 (``--log-images raw``) keeps logs that convert to
+exactly the frames recorded directly.
 Logs are written to a temporary name and renamed when complete: a file with the
 final name is always whole, which makes the log directory a journal of finished
 commands that survives a killed recorder.
@@ -39,6 +41,7 @@ from lcil.scene.objects import SceneSpec, decode_class
 from lcil.demos.records import CommandRecord, EpisodeRecord
 from lcil.scene.robot import ROBOT_TYPE
 from recorders.mcap_schemas import SCHEMAS
+from recorders.mcap_video import VideoLogError, decode_h264, encode_h264, log_image_format
 
 LOG_PATTERN = "scene-{seed:07d}.mcap"
 LOG_LEVEL_INFO = 2
@@ -75,7 +78,13 @@ class _JsonWriter:
         self.writer.finish()
 
 
-def write_log(record: CommandRecord, path: Path, settings: dict | None = None, origin_ns: int | None = None) -> Path:
+def write_log(
+    record: CommandRecord,
+    path: Path,
+    settings: dict | None = None,
+    origin_ns: int | None = None,
+    images: str | None = None,
+) -> Path:
     """Write ``record`` to ``path`` atomically (temporary file, then rename).
 
     The log sits on a real timeline: its first frame at ``origin_ns`` (default: the
@@ -89,6 +98,11 @@ def write_log(record: CommandRecord, path: Path, settings: dict | None = None, o
     frame_ns = 1_000_000_000 // record.fps
     frames = sum(ep.length for ep in record.episodes)
     origin = time.time_ns() - frames * frame_ns if origin_ns is None else int(origin_ns)
+    height, width = _image_size(record, settings or {})
+    images = log_image_format(images, height, width)
+    units = iter(encode_h264(np.concatenate([ep.images for ep in record.episodes]), record.fps)) if (
+        images == "h264" and frames
+    ) else None
     with open(tmp, "wb") as stream:
         w = _JsonWriter(stream)
         scene = record.scene.to_dict()
@@ -100,6 +114,7 @@ def write_log(record: CommandRecord, path: Path, settings: dict | None = None, o
             "fps": record.fps,
             "robot_type": ROBOT_TYPE,
             "timeline_origin_ns": origin,
+            "log_images": images,
             "settings": settings or {},
         }
         # Where outside MCAP tools look first (MCAP metadata: string to string).
@@ -112,6 +127,7 @@ def write_log(record: CommandRecord, path: Path, settings: dict | None = None, o
                 "fps": str(record.fps),
                 "robot_type": ROBOT_TYPE,
                 "timeline_origin_ns": str(origin),
+                "log_images": images,
                 "lcil_version": _version(),
                 "world": json.dumps(scene, sort_keys=True),
                 "settings": json.dumps(settings or {}, sort_keys=True),
@@ -141,7 +157,10 @@ def write_log(record: CommandRecord, path: Path, settings: dict | None = None, o
                         "action": ep.actions[k].tolist(),
                     },
                 )
-                w.write_raw("/camera/top", "foxglove.RawImage", t_ns, _raw_image_json(ep.images[k], t_ns))
+                if units is None:
+                    w.write_raw("/camera/top", "foxglove.RawImage", t_ns, _raw_image_json(ep.images[k], t_ns))
+                else:
+                    w.write("/camera/top", "foxglove.CompressedVideo", t_ns, _video_message(next(units), t_ns))
                 t += 1
         w.finish()
         stream.flush()
@@ -161,6 +180,18 @@ def _raw_image_json(image: np.ndarray, t_ns: int) -> bytes:
         {"timestamp": _time(t_ns), "frame_id": "top", "width": w, "height": h, "encoding": "rgb8", "step": w * 3}
     )
     return b"".join([head[:-1].encode(), b', "data": "', base64.b64encode(np.ascontiguousarray(image).data), b'"}'])
+
+
+def _image_size(record: CommandRecord, settings: dict) -> tuple[int, int]:
+    for ep in record.episodes:
+        if ep.images.ndim == 4 and len(ep.images):
+            return int(ep.images.shape[1]), int(ep.images.shape[2])
+    camera = settings.get("camera", {})
+    return int(camera.get("height", 240)), int(camera.get("width", 320))
+
+
+def _video_message(unit: bytes, t_ns: int) -> dict:
+    return {"timestamp": _time(t_ns), "frame_id": "top", "data": base64.b64encode(unit).decode(), "format": "h264"}
 
 
 def _version() -> str:
@@ -254,17 +285,28 @@ def read_log(path: Path) -> tuple[CommandRecord, dict]:
     )
     frames: dict[int, list] = {}
     images_at: dict[int, np.ndarray] = {}
+    video: list[tuple[int, bytes]] = []  # (time, H.264 unit), in time order
     subtasks = []
     for topic, t_ns, m in messages:
         if topic == "/lcil/subtask":
             subtasks.append(m)
         elif topic == "/robot":
             frames.setdefault(m["subtask_index"], []).append((m["frame_index"], t_ns, m))
+        elif topic == "/camera/top" and "format" in m:  # foxglove.CompressedVideo
+            if m["format"] != "h264":
+                raise LogError(f"{path}: camera video format {m['format']!r}, expected 'h264'")
+            video.append((t_ns, base64.b64decode(m["data"])))
         elif topic == "/camera/top":
             if m.get("encoding") != "rgb8":
                 raise LogError(f"{path}: camera image encoding {m.get('encoding')!r}, expected 'rgb8'")
             pixels = np.frombuffer(base64.b64decode(m["data"]), dtype=np.uint8)
             images_at[t_ns] = pixels.reshape(m["height"], m["width"], 3)
+    if video:
+        try:
+            decoded = decode_h264([unit for _, unit in video])
+        except VideoLogError as exc:
+            raise LogError(f"{path}: {exc}") from exc
+        images_at.update({t_ns: frame for (t_ns, _), frame in zip(video, decoded, strict=True)})
     for s in subtasks:
         rows = sorted(frames.get(s["subtask_index"], []), key=lambda r: r[0])
         if len(rows) != s["length"]:

@@ -38,6 +38,17 @@ SCHEMAS: dict[str, dict] = {
             "data": {"type": "string", "contentEncoding": "base64", "description": "Pixel data"},
         },
     },
+    "foxglove.CompressedVideo": {
+        "title": "foxglove.CompressedVideo",
+        "description": "A single frame of a compressed video bitstream",
+        "type": "object",
+        "properties": {
+            "timestamp": _TIME,
+            "frame_id": {"type": "string", "description": "Frame of reference for the video"},
+            "data": {"type": "string", "contentEncoding": "base64", "description": "One H.264 access unit, Annex B"},
+            "format": {"type": "string", "description": "Video format: h264"},
+        },
+    },
     "foxglove.Log": {
         "title": "foxglove.Log",
         "description": "A log message",
@@ -125,6 +136,7 @@ SCHEMAS: dict[str, dict] = {
             "fps": {"type": "integer"},
             "robot_type": {"type": "string", "description": "LeRobot's robot_type of the recording"},
             "timeline_origin_ns": {"type": "integer", "description": "log time of the command's first frame"},
+            "log_images": {"enum": ["h264", "raw"], "description": "the /camera/top channel's encoding"},
             "settings": {"type": "object"},
         },
     },

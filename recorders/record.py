@@ -42,6 +42,7 @@ class RecordRequest:
     settings: DemoSettings = field(default_factory=DemoSettings)
     repo_id: str | None = None
     vcodec: str | None = None
+    log_images: str | None = None  # the logs' camera channel: "h264" (default, even sides) or "raw"
     progress: bool = True
     argv: str = ""
     backend: str = "local"  # "local" (worker processes) or "ray"
@@ -114,7 +115,7 @@ def record(request: RecordRequest) -> RunSummary:
     settings = request.settings
     if request.backend == "local" and request.workers > 1:
         processes.start_worker_server(WORKER_PRELOAD)  # its imports run beside the checks below
-    _check_codec(request.vcodec, settings)
+    _check_codec(request.vcodec, settings, request.log_images)
     layout = DatasetLayout.at(request.out)
     layout.check_writable()
     summary = RunSummary()
@@ -154,13 +155,18 @@ def record(request: RecordRequest) -> RunSummary:
     return summary
 
 
-def _check_codec(vcodec: str | None, settings: DemoSettings) -> None:
+def _check_codec(vcodec: str | None, settings: DemoSettings, log_images: str | None = None) -> None:
     from recorders.lerobot_sink import choose_vcodec, encoder_config
+    from recorders.mcap_video import VideoLogError, log_image_format
 
     try:
         encoder_config(choose_vcodec(vcodec, settings.camera.height, settings.camera.width))
     except ValueError as exc:
         raise RecordError(f"video codec: {exc}") from exc
+    try:
+        log_image_format(log_images, settings.camera.height, settings.camera.width)
+    except VideoLogError as exc:
+        raise RecordError(str(exc)) from exc
 
 
 def _check_existing(layout: DatasetLayout, settings: DemoSettings) -> None:
@@ -251,9 +257,11 @@ def _run_blocks(layout, request, blocks, round_no, summary, bar) -> list[Path | 
     if request.backend == "ray":
         return _run_blocks_on_ray(request, blocks, roots, layout, summary, on_event)
     if len(blocks) == 1:
-        record_block(blocks[0], request.settings, roots[0], layout.mcap_dir, request.vcodec, on_event)
+        record_block(blocks[0], request.settings, roots[0], layout.mcap_dir, request.vcodec, request.log_images, on_event)
         return roots
-    jobs = [(b, request.settings, str(r), str(layout.mcap_dir), request.vcodec) for b, r in zip(blocks, roots)]
+    jobs = [
+        (b, request.settings, str(r), str(layout.mcap_dir), request.vcodec, request.log_images) for b, r in zip(blocks, roots)
+    ]
     errors = processes.run_jobs(record_block, jobs, on_event, WORKER_PRELOAD)
     if errors:
         raise RecordError("a recording worker failed:\n" + errors[0])
@@ -272,7 +280,9 @@ def _run_blocks_on_ray(request, blocks, roots, layout, summary, on_event) -> lis
         summary.nodes[node] += event[2].episodes
         on_event(event)
 
-    jobs = [(b, request.settings, str(r), str(layout.mcap_dir), request.vcodec) for b, r in zip(blocks, roots)]
+    jobs = [
+        (b, request.settings, str(r), str(layout.mcap_dir), request.vcodec, request.log_images) for b, r in zip(blocks, roots)
+    ]
     try:
         finished = ray_cluster.run_blocks(record_block_afresh, jobs, on_node_event, request.ray_address)
     except (ray_cluster.RayUnavailable, ray_cluster.TaskFailed) as exc:

@@ -24,6 +24,7 @@ def cmd_record(args) -> int:
         settings=demo_settings(args),
         repo_id=args.repo_id,
         vcodec=args.vcodec,
+        log_images=args.log_images,
         progress=not args.quiet,
         argv="lcil " + shlex.join(sys.argv[1:]),
         backend=args.backend,
@@ -45,6 +46,17 @@ def cmd_card(args) -> int:
     from recorders.card import regenerate_card
 
     print(f"wrote {regenerate_card(Path(args.dataset), args.repo_id)}")
+    return 0
+
+
+def cmd_bench_logs(args) -> int:
+    from lcil.evaluation.metrics import strict_json
+    from recorders.log_bench import bench_logs, markdown
+
+    result = bench_logs(episodes=args.episodes, workers=args.workers, settings=demo_settings(args))
+    print(markdown(result))
+    if args.json:
+        Path(args.json).write_text(strict_json(result, indent=2))
     return 0
 
 
@@ -81,6 +93,10 @@ def register(sub) -> None:
     rec.add_argument(
         "--vcodec", default=None, help="video codec: h264 (default) or libsvtav1 (AV1, the default for odd image sides)"
     )
+    rec.add_argument(
+        "--log-images", default=None, choices=("h264", "raw"),
+        help="the MCAP logs' camera channel: h264 (default; raw for odd image sides) or raw rgb8 (lossless)",
+    )
     rec.add_argument("--quiet", action="store_true", help="no progress bar")
     rec.add_argument("--backend", default="local", choices=("local", "ray"), help="worker processes (default) or Ray tasks")
     rec.add_argument("--address", default=None, help="Ray cluster address (with --backend ray; default: start Ray locally)")
@@ -114,6 +130,13 @@ def register_bench(bench_sub) -> None:
     be.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     add_scene_options(be)
     be.set_defaults(func=cmd_bench_expert)
+
+    bl = bench_sub.add_parser("logs", help="MCAP log size and loss: H.264 against raw camera frames")
+    bl.add_argument("--episodes", type=int, default=60)
+    bl.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    bl.add_argument("--json", default=None, help="also write the result as JSON here")
+    add_scene_options(bl)
+    bl.set_defaults(func=cmd_bench_logs)
 
     bray = bench_sub.add_parser("ray", help="recording throughput: worker processes vs Ray (1 and 2 nodes)")
     bray.add_argument("--episodes", type=int, default=60)

@@ -216,9 +216,11 @@ def test_convert_repackages_logs_into_the_same_dataset(recorded, tmp_path):
     assert a.keys() == b.keys()
     for column in a:
         assert a[column] == b[column], column
-    # Video frames decode to the same pixels (same encoder, same input frames).
+    # The logs' H.264 frames, re-encoded: within the codec's loss of the recorded video.
     da, db = load(root, "lcil/pick_place"), load(out, "lcil/converted")
-    assert np.array_equal(da[17]["observation.images.top"].numpy(), db[17]["observation.images.top"].numpy())
+    for i in (0, 17, len(da) - 1):
+        x, y = da[i]["observation.images.top"].numpy(), db[i]["observation.images.top"].numpy()
+        assert psnr(x, y) > 30.0, (i, psnr(x, y))
     assert_shareable(out)
     # The converted dataset carries its logs, and its card's load snippet runs as printed.
     logs = sorted(p.name for p in root.with_name("pick_place.mcap").glob("scene-*.mcap"))
@@ -227,6 +229,33 @@ def test_convert_repackages_logs_into_the_same_dataset(recorded, tmp_path):
     assert f"({len(logs)} in all) is in the sibling folder `converted.mcap/`" in card
     assert "staging" not in card
     assert_card_snippet_loads(card, Path.cwd(), episodes=9)
+
+
+def psnr(a: np.ndarray, b: np.ndarray) -> float:
+    """Peak signal-to-noise ratio of two images in [0, 1], dB."""
+    mse = float(((a.astype(np.float64) - b.astype(np.float64)) ** 2).mean())
+    return float("inf") if mse == 0 else 10 * np.log10(1.0 / mse)
+
+
+def test_raw_image_logs_convert_to_exactly_the_recorded_frames(tmp_path):
+    root = tmp_path / "lcil" / "raw"
+    run_lcil("record", "--episodes", "3", "--seed", "7", "--workers", "1", "--out", str(root), "--log-images", "raw",
+             "--quiet", *SMALL)
+    out = tmp_path / "lcil" / "raw_converted"
+    run_lcil("convert", str(root.with_name("raw.mcap")), "--out", str(out))
+    da, db = load(root, "lcil/raw"), load(out, "lcil/raw_converted")
+    assert len(da) == len(db) > 0
+    for i in (0, len(da) // 2, len(da) - 1):  # same encoder, same input frames: the same pixels
+        assert np.array_equal(da[i]["observation.images.top"].numpy(), db[i]["observation.images.top"].numpy())
+    header = next(m for t, _, m in _messages(next(root.with_name("raw.mcap").glob("scene-*.mcap"))) if t == "/lcil/scene")
+    assert header["log_images"] == "raw"
+
+
+def _messages(path: Path):
+    from mcap.reader import make_reader
+
+    with open(path, "rb") as stream:
+        return [(c.topic, m.log_time, json.loads(m.data)) for _, c, m in make_reader(stream).iter_messages()]
 
 
 def assert_card_snippet_loads(card: str, cwd: Path, episodes: int) -> None:
@@ -484,3 +513,13 @@ def test_lerobot_dataset_viz_saves_an_episode(recorded, tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     saved = list(tmp_path.glob("*.rrd"))
     assert len(saved) == 1 and saved[0].stat().st_size > 10_000, proc.stdout[-1000:]
+
+
+def test_the_log_bench_compares_both_camera_formats_with_the_mp4(tmp_path):
+    out = tmp_path / "logs.json"
+    run_lcil("bench", "logs", "--episodes", "2", "--workers", "1", "--json", str(out), *SMALL)
+    result = json.loads(out.read_text())
+    rows = {r["log_images"]: r for r in result["rows"]}
+    assert set(rows) == {"h264", "raw"} and rows["h264"]["frames"] == rows["raw"]["frames"] > 0
+    assert rows["h264"]["log_bytes_per_frame"] < rows["raw"]["log_bytes_per_frame"]
+    assert rows["h264"]["mp4_bytes_per_frame"] > 0 and result["converted_psnr_db"] > 30.0
