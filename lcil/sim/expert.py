@@ -33,7 +33,6 @@ CARRY_Z = 0.17  # a held cup's bottom 14 cm up
 OPEN = MAX_OPENING  # the hand's full 80 mm stroke: 1.5 cm clearance each side of a 5 cm cup
 RELEASE = 0.065  # just loose: a wider opening would hit cups in neighbouring slots
 CLOSED = 0.0  # the commanded closure; the pads stop on the cup at ~5 cm
-RELEASE_PAUSE = 0.5  # seconds the hand stays still in the bin before and after letting go
 
 CRUISE_SPEED = 0.35  # m/s, mean tcp speed on long moves
 TURN_SPEED = 1.5  # rad/s, mean wrist speed
@@ -141,15 +140,7 @@ def place_waypoints(x: float, y: float, slot_yaw: float) -> list[Waypoint]:
     return [
         Waypoint((x, y, CARRY_Z), yaw, CLOSED),  # carry over the free slot
         Waypoint((x, y, PLACE_Z), yaw, CLOSED, seconds=1.0),  # lower into the bin
-        # Still, at the bottom, before and after letting go: a policy's primitive smooths
-        # the gripper's step over several steps, early or late by its phase estimate.
-        # With no pause the arm rose on the step after the release, and the policy lifted
-        # the cup 1-3 cm before its fingers had opened (TCP at 5-9 cm at the release,
-        # against the expert's 5.7 cm); with a pause after it only, it began opening 1-1.5
-        # cm above the bottom and the cup slid and dropped (measured on the Panda).
-        Waypoint((x, y, PLACE_Z), yaw, CLOSED, seconds=RELEASE_PAUSE),  # settle, still holding
         Waypoint((x, y, PLACE_Z), yaw, RELEASE, seconds=0.4),  # let go
-        Waypoint((x, y, PLACE_Z), yaw, RELEASE, seconds=RELEASE_PAUSE),  # stay while the fingers leave the cup
         Waypoint((x, y, APPROACH_Z), yaw, RELEASE, seconds=0.6),  # back out of the bin
         Waypoint(tuple(HOME_TCP), HOME_YAW, OPEN),  # home: out of the camera's way
     ]

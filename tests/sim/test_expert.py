@@ -3,7 +3,7 @@
 import numpy as np
 
 from lcil.sim import checks
-from lcil.sim.expert import PLACE_Z, RELEASE_PAUSE, ExpertStep, ScriptedExpert, closest_equivalent_yaw, natural_yaw
+from lcil.sim.expert import ExpertStep, ScriptedExpert, closest_equivalent_yaw, natural_yaw
 from lcil.scene.sampler import sample_scene
 from lcil.sim.table_top import TableTop
 from lcil.demos.rollout import record_command
@@ -42,20 +42,8 @@ def test_pick_lifts_the_right_cup_and_place_leaves_it_in_the_bin(small_settings)
         assert sim.object_state(cup).position[2] > 0.1
         for i, p in others.items():  # nothing else moved
             assert np.allclose(sim.object_state(i).position, p, atol=2e-3)
-        heights, held, widths = [], [], []
         for action in expert.plan(ExpertStep("place", bin_index)).actions:
             sim.step(action)
-            heights.append(sim.tcp_position()[2])
-            held.append(bool(sim.cup_touches_pads(cup)))
-            widths.append(float(action[7]))
-        # The hand settles at the bottom before it opens and stays there while the fingers
-        # leave the cup: a policy copying the pauses has room to open early or late.
-        down = next(k for k, z in enumerate(heights) if abs(z - PLACE_Z) < 3e-3)
-        opens = next(k for k, w in enumerate(widths) if w > 1e-3)
-        release = held.index(False, down)
-        stay = round(RELEASE_PAUSE * small_settings.fps)
-        assert opens - down >= stay - 1, (down, opens)
-        assert all(abs(z - PLACE_Z) < 3e-3 for z in heights[release : release + stay]), heights
         assert checks.place_failure(sim, cup, bin_index) is None
         assert checks.cup_in_bin(sim, cup, bin_index)
         # The place ends at home, so the next pick starts with the camera's view clear.
