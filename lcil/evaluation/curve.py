@@ -102,6 +102,7 @@ def plot(points: list[CurvePoint], path: Path) -> Path:
     ax.plot(x, [p.task_completion_thesis for p in points], "s--", label="task completion (thesis place)")
     ax.axhline(0.95, color="grey", lw=0.8, ls=":")
     ax.set_xscale("log")
+    ax.minorticks_off()  # only the sizes trained on are labelled
     ax.set_xticks(x, [str(v) for v in x])
     ax.set_xlabel("training demonstrations (sub-task episodes)")
     ax.set_ylabel("600 unseen scenes")
