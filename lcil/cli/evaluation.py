@@ -30,6 +30,7 @@ def cmd_eval(args) -> int:
         progress=not args.quiet,
         backend=args.backend,
         ray_address=args.address,
+        commands=args.commands,
     )
     print(f"{headline(metrics)}; report in {args.out}/report.md")
     return 0
@@ -87,6 +88,13 @@ def register(sub) -> None:
     ev.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ev.add_argument("--videos", type=int, default=3, help="rollout videos of the first failures")
     ev.add_argument("--quiet", action="store_true")
+    ev.add_argument(
+        "--commands",
+        default="thesis",
+        choices=("thesis", "natural"),
+        help="thesis: the source's sorting and kitting templates (default); natural: commands as people type them, "
+        "the constructions in turn (README, language section)",
+    )
     ev.add_argument("--backend", default="local", choices=("local", "ray"))
     ev.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
     ev.set_defaults(func=cmd_eval)

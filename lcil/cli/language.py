@@ -28,11 +28,14 @@ def cmd_setup(args) -> int:
 
 
 def cmd_bench_language(args) -> int:
-    from lcil.language.bench import latency_table, tag_accuracy_table
+    from lcil.language.bench import command_sets_table, latency_table, tag_accuracy_table
 
     print(tag_accuracy_table(args.commands))
     print()
     print(latency_table(args.commands))
+    print()
+    handwritten = Path(args.handwritten)
+    print(command_sets_table(args.scenes, handwritten if handwritten.is_file() else None))
     return 0
 
 
@@ -49,6 +52,12 @@ def register(sub) -> None:
 
 
 def register_bench(bench_sub) -> None:
-    bl = bench_sub.add_parser("language", help="tagger accuracy and parse latency")
+    bl = bench_sub.add_parser("language", help="tagger accuracy, parse latency and both command sets' scores")
     bl.add_argument("--commands", type=int, default=2000)
+    bl.add_argument("--scenes", type=int, default=300, help="training scenes for the generated natural commands")
+    bl.add_argument(
+        "--handwritten",
+        default="tests/language/data/handwritten_commands.txt",
+        help="the hand-written command set (skipped where the file is missing)",
+    )
     bl.set_defaults(func=cmd_bench_language)

@@ -40,10 +40,21 @@ def _ratio(n: int, d: int) -> float:
 
 
 def summarize(outcomes) -> dict:
-    """{sorting, kitting, overall} -> metric fractions and the counts behind them."""
+    """{sorting, kitting, overall} -> metric fractions and the counts behind them.
+
+    Natural commands add one group per construction (``"by_colour"``, ...), listed
+    under ``"constructions"``; every command is also in sorting or kitting (by
+    property or by count) and in overall.
+    """
     groups = {k: [o for o in outcomes if o.kind == k] for k in KINDS}
     groups["overall"] = list(outcomes)
-    return {name: _group(items) for name, items in groups.items()}
+    constructions = sorted({c for o in outcomes if (c := getattr(o, "construction", None))})
+    for c in constructions:
+        groups[c] = [o for o in outcomes if getattr(o, "construction", None) == c]
+    out = {name: _group(items) for name, items in groups.items()}
+    if constructions:
+        out["constructions"] = constructions
+    return out
 
 
 def _group(outcomes) -> dict:

@@ -32,7 +32,10 @@ def write_report(metrics: dict, failures: list[dict], out: Path) -> Path:
         "# lcil evaluation",
         "",
         f"Controller: `{metrics['controller']}`; {metrics['scenes']} evaluation scenes from seed "
-        f"{metrics['first_seed']} (half sorting, half kitting); {metrics['seconds']:.0f} s.",
+        f"{metrics['first_seed']} ("
+        + ("natural commands, the constructions in turn; each in the group its effect belongs to"
+           if metrics.get("commands") == "natural" else "half sorting, half kitting")
+        + f"); {metrics['seconds']:.0f} s.",
         "",
         "## Model performance summary (thesis table 4.1)",
         "",
@@ -93,6 +96,22 @@ def write_report(metrics: dict, failures: list[dict], out: Path) -> Path:
         f"{counts.get('attention_measured', 0)} sub-tasks: pick {_cell(metrics['overall']['attention_pick'])}, "
         f"place {_cell(metrics['overall']['attention_place'])} (threshold {ATTENTION_THRESHOLD}, exact set of fitting objects).",
         "",
+    ]
+    if metrics.get("constructions"):
+        lines += [
+            "## Natural commands by construction",
+            "",
+            "| construction | commands | sub-task generation | pick | place (strict) | task completion (strict) | (thesis place) |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for c in metrics["constructions"]:
+            m = metrics[c]
+            lines.append(
+                f"| {c} | {m['counts']['commands']} | {_cell(m['subtask_generation'])} | {_cell(m['pick'])} | "
+                f"{_cell(m['place_strict'])} | {_cell(m['task_completion'])} | {_cell(m['task_completion_lenient'])} |"
+            )
+        lines.append("")
+    lines += [
         "## Failures",
         "",
     ]

@@ -13,8 +13,7 @@ import time
 from pathlib import Path
 
 from lcil.evaluation.metrics import blame, strict_json, summarize, taxonomy
-from lcil.evaluation.scenes import DEFAULT_SCENES, command_for, scene_plan
-
+from lcil.evaluation.scenes import DEFAULT_SCENES, command_for, natural_plan, scene_plan
 
 _CONTROLLER = None
 
@@ -37,15 +36,18 @@ def _init_worker(policy: str | None, one_thread: bool = True) -> None:
 def _run_one(job: tuple[int, str, bool]):
     from lcil.evaluation.scoring import CommandOutcome, score_command
 
-    seed, kind, record = job
-    scene, command = command_for(seed, kind)
+    seed, plan_kind, record = job
+    scene, command = command_for(seed, plan_kind)
+    kind = command.kind  # the group its effect belongs to: sorting or kitting
     try:
         return score_command(scene, command, _CONTROLLER, record=record, kind=kind)
     except Exception as exc:  # one broken scene must not cost the other 599: record it, loudly
         import traceback
 
         print(f"lcil eval: scene {seed} raised:\n{traceback.format_exc()}", file=sys.stderr)
-        return CommandOutcome(seed, kind, command.text, failure=f"error: {type(exc).__name__}: {exc}")
+        failed = CommandOutcome(seed, kind, command.text, failure=f"error: {type(exc).__name__}: {exc}")
+        failed.construction = getattr(command, "construction", None)
+        return failed
 
 
 def _run_chunk(jobs, policy):
@@ -64,13 +66,20 @@ def evaluate(
     progress: bool = True,
     backend: str = "local",
     ray_address: str | None = None,
+    commands: str = "thesis",
 ) -> dict:
-    """Run every scene, write metrics.json, the report, plots, failure list and videos."""
+    """Run every scene, write metrics.json, the report, plots, failure list and videos.
+
+    ``commands``: "thesis" (the source's sorting and kitting templates) or "natural"
+    (the constructions beyond them, :mod:`lcil.language.natural`).
+    """
     from tqdm import tqdm
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    jobs = [(seed, kind, False) for seed, kind in scene_plan(scenes, first_seed)]
+    plan = natural_plan(scenes, first_seed) if commands == "natural" else scene_plan(scenes, first_seed)
+    jobs = [(seed, kind, False) for seed, kind in plan]
+    plan_kind = dict(plan)
     started = time.time()
     outcomes = []
     bar = tqdm(total=len(jobs), unit="scene", desc="evaluating", disable=not progress, file=sys.stderr)
@@ -102,12 +111,13 @@ def evaluate(
     metrics["controller"] = "expert" if policy is None else str(policy)
     metrics["scenes"] = scenes
     metrics["first_seed"] = first_seed
+    metrics["commands"] = commands
     metrics["seconds"] = round(seconds, 1)
     metrics["backend"] = backend
     metrics["failures"] = taxonomy(outcomes)
     (out / "metrics.json").write_text(strict_json(metrics, indent=2))
     failures = [
-        {"seed": o.seed, "kind": o.kind, "command": o.command, "module": blame(o), "reason": o.failure}
+        {"seed": o.seed, "kind": o.kind, "construction": o.construction, "command": o.command, "module": blame(o), "reason": o.failure}
         for o in outcomes
         if not o.completed
     ]
@@ -123,7 +133,7 @@ def evaluate(
         from lcil.evaluation.video import write_video
 
         for f in failures[:videos]:
-            o = _run_one((f["seed"], f["kind"], True))
+            o = _run_one((f["seed"], plan_kind[f["seed"]], True))
             write_video(o, out / "videos" / f"failure-{f['kind']}-{f['seed']}.mp4")
     return metrics
 

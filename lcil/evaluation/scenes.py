@@ -4,12 +4,18 @@ Scenes come from the evaluation split (their own random stream, so no seed
 repeats a training scene); the first half of the seeds get a sorting command, the
 second half a kitting command, each drawn at random among the commands the scene
 can satisfy.
+
+With natural commands (``lcil eval --commands natural``) the scenes take turns over
+the constructions of :mod:`lcil.language.natural`; where a scene cannot have the
+construction's command (two destinations need two bins), the next scene seed of the
+same residue is tried, so every seed stays unique.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from lcil.language import natural
 from lcil.scene.commands import Command, draw_command
 from lcil.scene.objects import SceneSpec
 from lcil.scene.sampler import SPLITS, sample_scene
@@ -23,8 +29,44 @@ def scene_plan(scenes: int, first_seed: int = 0) -> list[tuple[int, str]]:
     return [(first_seed + k, "sorting" if k < half else "kitting") for k in range(scenes)]
 
 
-def command_for(seed: int, kind: str) -> tuple[SceneSpec, Command]:
-    """Evaluation scene ``seed`` and the ``kind`` command drawn for it."""
+NATURAL = "natural/"  # a plan entry "natural/by_colour": that construction's command
+COMMAND_SETS = ("thesis", "natural")
+_SEARCH = 200  # scene seeds tried per natural entry
+
+
+def natural_plan(scenes: int, first_seed: int = 0) -> list[tuple[int, str]]:
+    """(seed, "natural/CONSTRUCTION") per scene, the constructions in turn."""
+    plan = []
+    for k in range(scenes):
+        construction = natural.CONSTRUCTIONS[k % len(natural.CONSTRUCTIONS)]
+        for j in range(_SEARCH):
+            seed = first_seed + k + j * scenes
+            if _natural(seed, construction)[1] is not None:
+                plan.append((seed, NATURAL + construction))
+                break
+        else:
+            raise RuntimeError(f"no evaluation scene among {_SEARCH} fits a {construction!r} command")
+    return plan
+
+
+def _natural(seed: int, construction: str):
+    scene = sample_scene(seed, split="eval")
+    index = natural.CONSTRUCTIONS.index(construction)
+    rng = np.random.default_rng(np.random.SeedSequence([seed, SPLITS["eval"], 3, index]))
+    return scene, natural.draw(scene, rng, construction)
+
+
+def command_for(seed: int, kind: str) -> tuple[SceneSpec, Command | natural.NaturalCommand]:
+    """Evaluation scene ``seed`` and the ``kind`` command drawn for it.
+
+    ``kind`` is "sorting" or "kitting" (the thesis's templates) or a natural plan
+    entry ("natural/exclusion").
+    """
+    if kind.startswith(NATURAL):
+        scene, command = _natural(seed, kind[len(NATURAL) :])
+        if command is None:
+            raise ValueError(f"scene {seed} has no {kind[len(NATURAL):]!r} command; take seeds from natural_plan")
+        return scene, command
     scene = sample_scene(seed, split="eval")
     rng = np.random.default_rng(np.random.SeedSequence([seed, SPLITS["eval"], 2]))
     return scene, draw_command(scene, rng, kind)

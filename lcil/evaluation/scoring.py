@@ -19,6 +19,7 @@ from lcil.control.runner import RunStep, run_command
 from lcil.control.sequencer import DEFAULT_MAX_STEPS, RELEASED_OPENING, Controller, StateRecord
 from lcil.control.world import SimWorld
 from lcil.evaluation.metrics import ATTENTION_THRESHOLD
+from lcil.language.natural import NaturalCommand
 from lcil.perception.detector import ColorDetector
 from lcil.perception.scoring import DetectionScore
 from lcil.scene.commands import Command, expand
@@ -60,6 +61,7 @@ class CommandOutcome:
     detection: DetectionScore = field(default_factory=DetectionScore)  # the first frame
     detection_pick_starts: DetectionScore = field(default_factory=DetectionScore)  # each later pick start's frame
     failure: str | None = None  # the module that failed first, and why
+    construction: str | None = None  # a natural command's construction (lcil.language.natural)
     pick_starts_clean: list[bool] = field(default_factory=list)  # detection at each pick start after the first
     frames: list[np.ndarray] = field(default_factory=list)
     frame_labels: list[str] = field(default_factory=list)
@@ -92,7 +94,7 @@ class CommandOutcome:
 
 def score_command(
     scene: SceneSpec,
-    command: Command | str,
+    command: Command | NaturalCommand | str,
     controller: Controller | Callable[[TableTop], Controller] | str = "expert",
     camera: CameraConfig | None = None,
     detector: bool = True,
@@ -108,15 +110,19 @@ def score_command(
     privileged state, such as the oracle or a test's scripted mistakes).
     """
     camera = camera or CameraConfig()
-    text = command.text if isinstance(command, Command) else command
+    text = command if isinstance(command, str) else command.text
     outcome = CommandOutcome(int(scene.seed or 0), kind or getattr(command, "kind", "command"), text)
+    outcome.construction = getattr(command, "construction", None)
     sim = TableTop(scene, camera, visual=visual)
     try:
         scorer = Scorer(sim, outcome)
         world = SimWorld(sim, ColorDetector() if detector else None, record=record, on_look=scorer.look)
         # Sub-task generation: the parser on what the camera shows, against the
         # expansion of the command on the true scene.
-        truth = expand(command, scene) if isinstance(command, Command) else None
+        if isinstance(command, Command):
+            truth = expand(command, scene)
+        else:  # a natural command knows its meaning; plain text has none to check against
+            truth = command.subtasks(scene) if hasattr(command, "subtasks") else None
         if truth is not None:  # known before parsing, so a parser failure still counts its sub-tasks
             outcome.expected_subtasks = len(truth)
         ctrl = _make_controller(controller, sim)

@@ -1,37 +1,74 @@
 """Command grammar (thesis 3.2.2): chunk the tags into V, O and L, then check the order.
 
-Chunks (NLTK ``RegexpParser``, which applies the rules in order: L first, so "the
+Chunks (NLTK ``RegexpParser``, which applies the stages in order: L first, so "the
 bin" in "in the bin" is a location, and "all the" before "the", so "all the cups"
 is one object):
 
-  L: (IN|TO) DT JJ? (NN|NNS)                  "in the blue bin"
+  F: MD PRP UH* | UH+                           "can you (please)", "please", "thanks"
+  M: (IN|TO) DT JJ-MATCH (NN|NNS)               "into the matching bin" (and the other
+     "bin of its colour", "their bins" forms below)
+  B: IN-BY PRP$? NN-COLOR                       "by (their) colour"
+  L: (IN|TO) DT JJ? (NN|NNS)                    "in the blue bin"
   O: DT JJS? JJ? (NN|NNS) (JJS (L | DT JJ? NN))?  "the red cup", "the cup nearest the bin"
-     PDT DT? JJ? NNS                          "all the red cups"
-     CD JJ? (NN|NNS)                          "two blue cups"
-     PRP                                      "it"
-  V: VB RP?                                   "put", "pick up"
+     PDT DT? JJ? NNS                            "all the red cups"
+     (DT|PDT|CD)* JJ (CC (DT|CD)? JJ)+ (NN|NNS)   "the green and yellow cups"
+     CD JJ? (NN|NNS)                            "two blue cups", "the two blue cups"
+     PDT? DT? NN-REST | DT JJ-REST NNS          "the rest", "the other cups" (what is left)
+     (PDT|DT|CD) IN-PART (DT JJ? NNS | PRP)     "all of the cups", "two of them", "each of the red mugs"
+     PDT DT? CD JJ? NNS | PRP PDT               "all three cups", "them all"
+     JJ? NNS                                    "red cups" (a bare plural: all of them)
+     PRP | NN-ALL RB-ELSE? | PDT                "it", "everything (else)", "all" (before "but")
+  X: IN-EXC+ O                                  "except the blue ones", "but the red cup"
+  V: VB RP?                                     "put", "pick up"
 
-A valid command is ``V O (((CC O)* | (CC V O))? L)?``. Beyond the thesis: a
-particle after the object ("pick the cup up"), a plural after "the" ("the red
-cups"), superlatives ("the leftmost cup") and relations ("the cup nearest the
-blue bin").
+A command is ``clause (CC clause)*`` with frame words (F) allowed before, after and
+between clauses; a clause is ``V? O X* (CC O X*)* (L | M)? X* B?`` and only the
+first must have its verb ("put the blue cup in the red bin and the yellow cup in the
+green bin"); a clause without verb or location goes where the one before it went
+("... into the bin, then the red cup"); an exclusion after the location belongs to
+the last object ("put every cup in the bin except the red one"). Beyond the thesis: a particle after the object ("pick the cup up"), a plural
+after "the" ("the red cups"), superlatives ("the leftmost cup"), relations ("the cup
+nearest the blue bin"), politeness, coordinated colours, several destinations,
+sorting by colour and exclusion. The parser gives each clause its meaning.
 """
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 Tagged = list[tuple[str, str]]
 
 _CHUNK_GRAMMAR = r"""
+F: {<MD><PRP><UH>*}
+   {<UH>+}
+M: {<IN|TO><DT><JJ-MATCH><NN|NNS>}
+   {<IN|TO><DT><NN|NNS><WDT><VBZ-MATCH><PRP\$><NN-COLOR>}
+   {<IN|TO><DT><NN|NNS><IN-OF><PRP\$><NN-COLOR>}
+   {<IN|TO><DT><NN|NNS><IN-OF><DT><JJ-SAME><NN-COLOR>}
+   {<IN|TO><DT><JJ-SAME><NN-COLOR><NN|NNS>}
+   {<IN|TO><PRP\$><JJ-MATCH|NN-COLOR>?<NN|NNS>}
+B: {<IN-BY><PRP\$>?<NN-COLOR>}
 L: {<IN|TO><DT><JJ>?<NN|NNS>}
-O: {<PDT><DT>?<JJ>?<NNS>}
+O: {<PDT>?<DT>?<NN-REST>}
+   {<PDT>?<DT><JJ-REST><JJ>?<NN|NNS>}
+   {<NN-ALL><RB-ELSE>?}
+   {<PDT|DT|CD><IN-PART><DT><JJ>?<NNS>}
+   {<PDT|DT|CD><IN-PART><PRP>}
+   {<PRP><PDT>}
+   {<PDT><DT>?<CD><JJ>?<NNS>}
+   {<DT><CD><JJ>?<NN|NNS>}
+   {<DT|PDT|CD>*<JJ>(<CC><DT|CD>?<JJ>)+<NN|NNS>}
+   {<PDT><DT>?<JJ>?<NNS>}
    {<DT><JJS>?<JJ>?<NN|NNS><JJS><L>}
    {<DT><JJS>?<JJ>?<NN|NNS><JJS><DT><JJ>?<NN|NNS>}
    {<DT><JJS>?<JJ>?<NN|NNS>}
    {<CD><JJ>?<NN|NNS>}
+   {<JJ>?<NNS>}
    {<PRP>}
+   {<NN-ALL>}
+   {<PDT>}<IN-EXC>
+X: {<IN-EXC>+<O>}
 V: {<VB><RP>?}
 """
 
@@ -46,8 +83,9 @@ class CommandSyntaxError(ParseError):
 
 @dataclass
 class Chunk:
-    label: str  # "V", "O", "L", or "" for a word outside any chunk
+    label: str  # "V", "O", "L", "M", "B", "X", "F", or "" for a word outside any chunk
     tokens: Tagged
+    exclusions: list[Chunk] = field(default_factory=list)  # an object's "except ..." phrases (X)
 
     @property
     def words(self) -> list[str]:
@@ -60,11 +98,17 @@ class Chunk:
 
 @dataclass
 class Clause:
-    """One verb with its objects and, maybe, a location."""
+    """One verb with its objects and, maybe, a location.
 
-    verb: Chunk
+    ``verb`` is None where the clause shares the previous one's verb ("... and the
+    yellow cup in the green bin"); ``location`` is an L chunk (one bin) or an M chunk
+    (each cup's own bin); ``by_color`` marks "by colour".
+    """
+
+    verb: Chunk | None
     objects: list[Chunk]
     location: Chunk | None
+    by_color: bool = False
 
 
 @functools.lru_cache(maxsize=1)
@@ -121,14 +165,18 @@ _EXPECT = {
 
 
 def clauses(tagged: Tagged) -> list[Clause]:
-    """Check ``V O (((CC O)* | (CC V O))? L)?`` and group the chunks into clauses."""
-    items = chunk(tagged)
+    """Check ``clause (CC clause)*`` (see the module docstring) and group the chunks."""
+    items = _without_frames(chunk(tagged))
     if not items:
         raise CommandSyntaxError("empty command: expected " + _EXPECT["V"])
     pos = 0
 
     def at(i: int) -> Chunk | None:
         return items[i] if i < len(items) else None
+
+    def label(i: int) -> str | None:
+        item = at(i)
+        return None if item is None else item.label
 
     def fail(expected: str, i: int) -> CommandSyntaxError:
         item = at(i)
@@ -142,48 +190,75 @@ def clauses(tagged: Tagged) -> list[Clause]:
                 return CommandSyntaxError(detail)
         return CommandSyntaxError(f"expected {_EXPECT[expected]} {where}, got '{item.text}'")
 
-    def take(label: str) -> Chunk:
+    def take(wanted: str) -> Chunk:
         nonlocal pos
-        item = at(pos)
-        if item is None or item.label != label:
-            raise fail(label, pos)
+        if label(pos) != wanted:
+            raise fail(wanted, pos)
         pos += 1
-        return item
+        return items[pos - 1]
+
+    def take_object() -> Chunk:
+        nonlocal pos
+        obj = take("O")
+        while label(pos) == "X":
+            obj.exclusions.append(items[pos])
+            pos += 1
+        return obj
 
     def is_cc(i: int) -> bool:
         item = at(i)
         return item is not None and item.label == "" and item.tokens[0][1] == "CC"
 
-    verb = take("V")
-    objects = [take("O")]
     result: list[Clause] = []
-    if is_cc(pos):
-        pos += 1
-        nxt = at(pos)
-        if nxt is not None and nxt.label == "V":
-            result.append(Clause(verb, objects, None))
-            verb, objects = take("V"), [take("O")]
-            location = take("L")
-        elif nxt is not None and nxt.label == "O":
-            objects.append(take("O"))
-            while is_cc(pos):
-                pos += 1
-                objects.append(take("O"))
-            location = take("L")
-        else:
-            raise fail("O|V", pos)
-    elif at(pos) is not None and at(pos).label == "L":
-        location = take("L")
-    else:
-        location = None
-    if at(pos) is not None:
+    verb: Chunk | None = take("V")
+    while True:
+        objects = [take_object()]
+        while is_cc(pos) and label(pos + 1) == "O":
+            pos += 1
+            objects.append(take_object())
+        location, by_color = None, False
+        if label(pos) == "B":
+            pos, by_color = pos + 1, True
+        if label(pos) in ("L", "M"):
+            location = items[pos]
+            pos += 1
+        while location is not None and label(pos) == "X":  # "every cup in the bin except the red one"
+            objects[-1].exclusions.append(items[pos])
+            pos += 1
+        if label(pos) == "B" and not by_color:
+            pos, by_color = pos + 1, True
+        result.append(Clause(verb, objects, location, by_color))
+        if at(pos) is None:
+            return result
+        if is_cc(pos) and label(pos + 1) == "V":
+            pos += 1
+            verb = take("V")
+            continue
+        if is_cc(pos) and label(pos + 1) == "O" and (location is not None or result[-1].verb is None):
+            pos += 1
+            verb = None  # "... and the yellow cup in the green bin": the same verb
+            continue
+        if is_cc(pos):
+            raise fail("O|V", pos + 1)
         extra = at(pos)
         last = items[pos - 1].words[-1]
         if location is None and extra.label == "" and extra.tokens[0][1] in ("IN", "TO"):
             raise fail("L", pos)
         raise CommandSyntaxError(f"unexpected '{extra.text}' after '{last}': the command should end there")
-    result.append(Clause(verb, objects, location))
-    return result
+
+
+def _without_frames(items: list[Chunk]) -> list[Chunk]:
+    """Drop the frame words (F) and the "and" they leave at either end or doubled."""
+    out: list[Chunk] = []
+    for item in items:
+        if item.label == "F":
+            continue
+        if item.label == "" and item.tokens[0][1] == "CC" and (not out or (out[-1].label == "" and out[-1].tokens[0][1] == "CC")):
+            continue
+        out.append(item)
+    while out and out[-1].label == "" and out[-1].tokens[0][1] == "CC":
+        out.pop()
+    return out
 
 
 # Token patterns of each phrase, for saying where a malformed phrase went wrong.

@@ -16,16 +16,20 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from lcil.scene.commands import HOME_XY
 from lcil.language import vocabulary as V
 from lcil.language.grammar import Chunk, Clause, CommandSyntaxError, ParseError, clauses
 from lcil.language.tagger import normalise, tag
+from lcil.scene.commands import HOME_XY
 
-__all__ = ["ParseError", "CommandSyntaxError", "UnsatisfiableError", "SceneObject", "SubTaskSpec", "parse", "load_scene"]
+__all__ = ["CommandSyntaxError", "ParseError", "SceneObject", "SubTaskSpec", "UnknownWordError", "UnsatisfiableError", "load_scene", "parse"]
 
 
 class UnsatisfiableError(ParseError):
     """The command is well formed but the scene does not hold what it asks for."""
+
+
+class UnknownWordError(CommandSyntaxError):
+    """A word no command uses (often a typo); the message suggests the nearest known word."""
 
 
 class SceneFileError(ParseError):
@@ -94,7 +98,11 @@ def _position(o: dict, k: int) -> tuple[float, float] | None:
 
 @dataclass(frozen=True)
 class Phrase:
-    """An object phrase's meaning. ``count`` None = all; ``pronoun`` for "it"."""
+    """An object phrase's meaning. ``count`` None = all; ``pronoun`` for "it".
+
+    ``exclude``: phrases whose objects are left out ("every cup except the blue
+    ones"); ``exact``: the count is also how many there must be ("both red cups").
+    """
 
     type: str | None
     color: str | None = None
@@ -103,20 +111,95 @@ class Phrase:
     relation: tuple[str, Phrase] | None = None  # ("nearest" | "farthest", reference)
     pronoun: str | None = None
     text: str = ""
+    exclude: tuple[Phrase, ...] = ()
+    exact: bool = False
+
+    @property
+    def names_each_color(self) -> bool:
+        """Its steps name the colour of each cup they pick (the words give no one colour)."""
+        return bool(self.exclude)
 
 
-def _phrase(chunk: Chunk) -> Phrase:
+def _phrases(chunk: Chunk, default_type: str = "cup") -> list[Phrase]:
+    """An object chunk's meaning: one phrase, or one per coordinated colour.
+
+    "the green and yellow cups" = all the green cups, then all the yellow ones; "one
+    red and two blue cups" = one red cup, then two blue ones.
+    """
+    tokens = chunk.tokens
+    exclude = tuple(p for x in chunk.exclusions for p in _phrases(_excluded(x), default_type))
+    if any(t == "CC" for _, t in tokens):
+        parts = _coordinated(tokens)
+    else:
+        parts = [tokens]
+    out = []
+    for part in parts:
+        phrase = _phrase(Chunk("O", part), default_type)
+        out.append(Phrase(**{**phrase.__dict__, "exclude": exclude, "text": chunk.text if len(parts) == 1 else phrase.text}))
+    if exclude and any(p.superlative or p.relation or p.pronoun for p in out):
+        raise CommandSyntaxError(f"'{chunk.text}': 'except' follows a group such as 'all the cups' or 'every cup'")
+    return out
+
+
+def _excluded(x: Chunk) -> Chunk:
+    """The object chunk inside an exclusion ("except the blue ones" -> "the blue ones")."""
+    return Chunk("O", [tok for tok in x.tokens if tok[1] != "IN-EXC"])
+
+
+def _coordinated(tokens) -> list:
+    """Split "DET? c1 and DET? c2 ... NOUN" into one token list per colour, each with the noun."""
+    noun = tokens[-1]
+    segments, current = [], []
+    for tok in tokens[:-1]:
+        if tok[1] == "CC":
+            segments.append(current)
+            current = []
+        else:
+            current.append(tok)
+    segments.append(current)
+    prefix = [tok for tok in segments[0] if tok[1] in ("DT", "PDT")]
+    if prefix and prefix[0][0] == "both":  # "both the red and the blue cup": one of each
+        prefix = prefix[1:] or [("the", "DT")]
+    out = []
+    for seg in segments:
+        if seg and seg[0][1] in ("DT", "PDT", "CD"):
+            if seg[0][0] == "both":
+                seg = seg[1:] if len(seg) > 1 and seg[1][1] == "DT" else [("the", "DT"), *seg[1:]]
+            out.append([*seg, noun])
+        else:
+            out.append([*prefix, *seg, noun])
+    return out
+
+
+def _phrase(chunk: Chunk, default_type: str = "cup") -> Phrase:
     tokens = chunk.tokens
     if tokens[0][1] == "PRP":
         if tokens[0][0] not in V.PRONOUNS:
             raise CommandSyntaxError(f"'{tokens[0][0]}' is not a pronoun a command can use; say 'it'")
         return Phrase(None, pronoun=tokens[0][0], text=chunk.text)
+    tags = [t for _, t in tokens]
+    if len(tokens) > 2 and tags[1] == "IN-PART":
+        return _part_of(chunk, tokens, default_type)
+    if tags == ["PRP", "PDT"]:  # "them all"
+        return Phrase(None, pronoun=tokens[0][0], text=chunk.text)
+    if tags[0] == "NN-ALL" or (len(tokens) == 1 and tokens[0][0] in V.PREDETERMINERS) or "NN-REST" in tags:
+        return Phrase("cup", None, None, text=chunk.text)  # "everything (else)", "all (but ...)", "the rest"
+    if "JJ-REST" in tags:  # "the other cups", "the remaining red mugs"
+        rest = [tok for tok in tokens if tok[1] != "JJ-REST"]
+        return Phrase(**{**_phrase(Chunk("O", [("all", "PDT"), *rest[1:]]), default_type).__dict__, "text": chunk.text})
     relation = None
     for k in range(1, len(tokens)):
         if tokens[k][1] == "JJS" and k > 1 and tokens[k - 1][1] in ("NN", "NNS"):
-            relation = (_superlative(tokens[k][0], relation=True), _phrase(Chunk("O", _strip_preposition(tokens[k + 1 :]))))
+            relation = (_superlative(tokens[k][0], relation=True), _phrase(Chunk("O", _strip_preposition(tokens[k + 1 :])), "bin"))
             tokens = tokens[:k]
             break
+    if tokens[0][1] in ("JJ", "NNS"):  # a bare plural: "red cups" = all the red cups
+        tokens = [("", "DT"), *tokens]
+    exact = False
+    if len(tokens) > 2 and tokens[0][1] in ("DT", "PDT") and tokens[1][1] == "CD" or (len(tokens) > 3 and tokens[1][1] == "DT" and tokens[2][1] == "CD"):
+        # "the two blue cups", "all three cups": exactly that many; "any two cups": two
+        exact = tokens[0][0] != "any"
+        tokens = tokens[[t for _, t in tokens].index("CD") :]
     det, det_tag = tokens[0]
     words = tokens[1:]
     if det_tag == "PDT" and words and words[0][1] == "DT":
@@ -127,23 +210,44 @@ def _phrase(chunk: Chunk) -> Phrase:
         words = words[1:]
     noun, noun_tag = words[-1]
     color = _color(words[0][0]) if len(words) == 2 else None
-    obj_type = _noun_type(noun)
+    obj_type = _noun_type(noun, default_type)
     if det == "both":
-        count = 2
-    elif det == "all":
+        count, exact = 2, True
+    elif det == "all" or det == "":
         count = None
     elif det_tag == "CD":
         count = V.NUMBERS.get(det) or V.DIGITS.get(det)
         if not count:
-            raise CommandSyntaxError(f"'{det}' is not a number lcil reads; use one to six")
-    elif det in V.UNIVERSAL_DETERMINERS or (det == "the" and noun_tag == "NNS"):
+            raise CommandSyntaxError(f"'{det}' is not a number lcil reads; use one to ten")
+    elif det in V.UNIVERSAL_DETERMINERS or (det in ("the", "these", "those") and noun_tag == "NNS"):
         count = None
     else:
         count = 1
     if superlative and count != 1:
         singular = V.PLURALS.get(noun, noun)
         raise CommandSyntaxError(f"'{superlative}' picks one object: say 'the {superlative} {singular}'")
-    return Phrase(obj_type, color, count, superlative, relation, text=chunk.text)
+    return Phrase(obj_type, color, count, superlative, relation, text=chunk.text, exact=exact)
+
+
+def _part_of(chunk: Chunk, tokens, default_type: str) -> Phrase:
+    """ "all of the cups", "three of the red mugs", "both of them": a quantifier over a group."""
+    quantifier, group = tokens[0], tokens[2:]
+    if group[0][1] == "PRP":
+        whole = Phrase(default_type, None, None, text=chunk.text)  # "them": the cups on the table
+    else:
+        whole = _phrase(Chunk("O", group), default_type)
+    word = quantifier[0]
+    if word == "both":
+        count, exact = 2, True
+    elif quantifier[1] == "CD":
+        count, exact = V.NUMBERS.get(word) or V.DIGITS.get(word), False
+        if not count:
+            raise CommandSyntaxError(f"'{word}' is not a number lcil reads; use one to ten")
+    elif word in ("a", "an", "any", "one"):
+        count, exact = 1, False
+    else:  # all, each, every
+        count, exact = None, False
+    return Phrase(whole.type, whole.color, count, text=chunk.text, exact=exact)
 
 
 def _strip_preposition(tokens):
@@ -164,7 +268,10 @@ def _color(word: str) -> str:
     return word
 
 
-def _noun_type(noun: str) -> str:
+def _noun_type(noun: str, default_type: str = "cup") -> str:
+    """The object type a noun names; "one"/"ones" stand for the phrase's own kind."""
+    if noun in V.ONE_NOUNS:
+        return default_type
     singular = V.PLURALS.get(noun, noun)
     if singular not in V.NOUNS:
         names = ", ".join(V.NOUNS)
@@ -173,7 +280,7 @@ def _noun_type(noun: str) -> str:
 
 
 def _location(chunk: Chunk) -> Phrase:
-    phrase = _phrase(Chunk("O", chunk.tokens[1:]))
+    phrase = _phrase(Chunk("O", chunk.tokens[1:]), "bin")
     if phrase.type != "bin":
         raise CommandSyntaxError(f"'{chunk.text}': a location must be a bin, box, basket or container")
     if phrase.count not in (1,):
@@ -219,52 +326,106 @@ def parse(command: str, scene: list[SceneObject] | dict, model: str = "lcil") ->
     words = normalise(command)
     if not words:
         raise CommandSyntaxError("empty command: expected a verb such as 'put' or 'pick up'")
-    return _expand(clauses(tag(words, model)), objects)
+    tagged = tag(words, model)
+    check_words(tagged)
+    return _expand(clauses(tagged), objects)
 
 
 def _expand(parts: list[Clause], scene: list[SceneObject]) -> list[SubTaskSpec]:
+    """The clauses' sub-tasks in the order the command states them.
+
+    A clause with a location picks and places each cup it names; "it" places the
+    cup the previous clause picked; a clause without a location picks one cup (it
+    must be the last, or be followed by "... and place it ..."); "by colour", "the
+    matching bin" or the verb "sort" send each cup to the bin of its own colour.
+    """
     resolver = _Resolver(scene)
     out: list[SubTaskSpec] = []
-    if len(parts) == 2:  # V O CC V O L: a pick, then a place of what was picked
-        first, second = parts
-        pick_phrase, place_phrase = _phrase(first.objects[0]), _phrase(second.objects[0])
-        bin_phrase = _location(second.location)
-        if place_phrase.pronoun is None:
+    held: Clause | None = None  # the clause whose pick left a cup in the gripper
+    verb: Chunk | None = None
+    where: Chunk | None = None  # the last clause's location
+    for part in parts:
+        verb = part.verb or verb
+        if part.verb is None and part.location is None and where is not None:
+            part = Clause(None, part.objects, where, part.by_color)  # "... into the bin, then the red cup"
+        where = part.location or where
+        phrases = [p for o in part.objects for p in _phrases(o)]
+        first = phrases[0]
+        if first.pronoun and len(phrases) > 1:
+            raise CommandSyntaxError(f"'{first.text}' must be the only object of '{verb.text}'")
+        by_color = part.by_color or (part.location is not None and part.location.label == "M") or verb.words[0] in V.SORT_VERBS
+        if held is not None and not (first.pronoun and part.location is not None and not by_color):
             raise UnsatisfiableError(
-                f"'{first.verb.text} {first.objects[0].text}' leaves the cup in the gripper, so the second part "
-                f"must place it ('... and place it {second.location.text}'), not '{second.objects[0].text}'"
+                f"'{held.verb.text} {held.objects[0].text}' leaves the cup in the gripper, so the next part "
+                f"must place it ('... and place it in the blue bin'), not '{part.objects[0].text}'"
             )
-        _check_pickable(pick_phrase)
+        if by_color:
+            out += _sort_by_color(part, phrases, resolver)
+            continue
+        if part.location is None:
+            last = part.objects[-1].words[-1]
+            if first.pronoun or verb.words[0] not in V.PICK_VERBS:
+                raise CommandSyntaxError(f"expected a location such as 'in the blue bin' after '{last}'")
+            _check_pickable(first)
+            cups = [c for phrase in phrases for c in resolver.cups(phrase)]
+            if len(cups) > 1:
+                raise UnsatisfiableError(
+                    f"'{' and '.join(o.text for o in part.objects)}' is {len(cups)} cups and the gripper holds one at a "
+                    f"time; say where to put them, e.g. 'put {part.objects[0].text} in the blue bin'"
+                )
+            out.append(resolver.pick(first, cups[0]))
+            held = part
+            continue
+        bin_phrase = _location(part.location)
         bin_index = resolver.one_bin(bin_phrase)
-        for cup in resolver.cups(pick_phrase):
-            out += [resolver.pick(pick_phrase, cup), resolver.place(bin_phrase, bin_index)]
-        return out
-    (part,) = parts
-    phrases = [_phrase(o) for o in part.objects]
-    if part.location is None:
-        phrase = phrases[0]
-        last = part.objects[-1].words[-1]
-        if phrase.pronoun or part.verb.words[0] not in V.PICK_VERBS:
-            raise CommandSyntaxError(f"expected a location such as 'in the blue bin' after '{last}'")
-        _check_pickable(phrase)
-        cups = resolver.cups(phrase)
-        if len(cups) > 1:
-            raise UnsatisfiableError(
-                f"'{part.objects[0].text}' is {len(cups)} cups and the gripper holds one at a time; say where to "
-                f"put them, e.g. 'put {part.objects[0].text} in the blue bin'"
-            )
-        return [resolver.pick(phrase, cups[0])]
-    bin_phrase = _location(part.location)
-    bin_index = resolver.one_bin(bin_phrase)
-    if phrases[0].pronoun:
-        return [resolver.place(bin_phrase, bin_index)]
-    for phrase in phrases:
-        if phrase.pronoun:
-            raise CommandSyntaxError(f"'{phrase.text}' must be the only object of '{part.verb.text}'")
-        _check_pickable(phrase)
-        for cup in resolver.cups(phrase):
-            out += [resolver.pick(phrase, cup), resolver.place(bin_phrase, bin_index)]
+        if first.pronoun:
+            if out and held is None:
+                raise UnsatisfiableError(f"'{first.text}' in '{verb.text} {first.text} {part.location.text}': the gripper holds nothing then")
+            out.append(resolver.place(bin_phrase, bin_index))
+            held = None
+            continue
+        for phrase in phrases:
+            _check_pickable(phrase)
+            for cup in resolver.cups(phrase):
+                out += [resolver.pick(phrase, cup), resolver.place(bin_phrase, bin_index)]
     return out
+
+
+def _sort_by_color(part: Clause, phrases: list[Phrase], resolver: _Resolver) -> list[SubTaskSpec]:
+    """Each cup the clause names goes to the bin of its colour; cups without one stay."""
+    if part.location is not None and part.location.label == "L":
+        bins = _phrase(Chunk("O", part.location.tokens[1:]), "bin")
+        if bins.type != "bin" or bins.color is not None or bins.count == 1:
+            raise CommandSyntaxError(f"'{part.location.text}': sorting by colour sends each cup to its own bin; say 'into the bins'")
+    if phrases[0].pronoun:
+        if phrases[0].pronoun != "them":
+            raise CommandSyntaxError(f"'{phrases[0].text}': sort 'them' or name the cups ('sort the cups by colour')")
+        phrases = [Phrase("cup", None, None, text=phrases[0].text)]
+    cups: list[int] = []
+    for phrase in phrases:
+        _check_pickable(phrase)
+        cups += [c for c in resolver.cups(phrase, remove=False) if c not in cups]
+    bins = {resolver.scene[i].color: i for i in range(len(resolver.scene)) if resolver.scene[i].type == "bin"}
+    targets = [c for c in cups if resolver.scene[c].color in bins]
+    if not targets:
+        described = " and ".join(o.text for o in part.objects)
+        raise UnsatisfiableError(f"'{described}': no cup has a bin of its colour ({', '.join(str(c) for c in sorted(bins, key=str))} bins)")
+    out = []
+    for cup in resolver.nearest_home_first(targets):
+        bin_index = bins[resolver.scene[cup].color]
+        out += [resolver.pick_colored(cup), resolver.place(Phrase("bin", resolver.scene[bin_index].color), bin_index)]
+    return out
+
+
+def check_words(tagged) -> None:
+    """Refuse a word no command uses, naming it and, where one is close, the word meant."""
+    known = V.known_words()
+    for word, tag_ in tagged:
+        if word in known or word.isdigit():
+            continue
+        guess = V.closest_word(word, tag_)
+        hint = f": did you mean '{guess}'?" if guess else V.word_hint(tag_)
+        raise UnknownWordError(f"unknown word '{word}'{hint}")
 
 
 def _check_pickable(phrase: Phrase) -> None:
@@ -280,7 +441,10 @@ class _Resolver:
         self.on_table = {i for i, o in enumerate(scene) if o.type == "cup"}
 
     def _matching(self, phrase: Phrase, pool) -> list[int]:
-        return [i for i in pool if self.scene[i].type == phrase.type and (phrase.color is None or self.scene[i].color == phrase.color)]
+        def fits(i: int, p: Phrase) -> bool:
+            return self.scene[i].type == p.type and (p.color is None or self.scene[i].color == p.color)
+
+        return [i for i in pool if fits(i, phrase) and not any(fits(i, ex) for ex in phrase.exclude)]
 
     def _nearest_home_first(self, indices: list[int]) -> list[int]:
         def key(i):
@@ -289,7 +453,9 @@ class _Resolver:
 
         return sorted(indices, key=key)
 
-    def cups(self, phrase: Phrase) -> list[int]:
+    nearest_home_first = _nearest_home_first
+
+    def cups(self, phrase: Phrase, remove: bool = True) -> list[int]:
         """The cups a phrase asks for, in the order they will be picked."""
         candidates = self._nearest_home_first(self._matching(phrase, self.on_table))
         described = phrase.text
@@ -300,8 +466,13 @@ class _Resolver:
                 raise UnsatisfiableError(f"'{described}': the scene has no {self._noun(phrase)} left to pick")
         elif len(candidates) < phrase.count:
             raise UnsatisfiableError(
-                f"'{described}' asks for {phrase.count} but the scene has {len(candidates)} {self._noun(phrase)}"
+                f"'{described}' asks for {phrase.count} but the scene has {len(candidates)} {self._noun(phrase, len(candidates))}"
                 + (" left" if len(self._matching(phrase, range(len(self.scene)))) > len(candidates) else "")
+            )
+        elif phrase.exact and len(candidates) != phrase.count:
+            raise UnsatisfiableError(
+                f"'{described}' means exactly {phrase.count} but the scene has {len(candidates)} {self._noun(phrase, len(candidates))}; "
+                f"say how many ('two ...') or 'all ...'"
             )
         else:
             candidates = candidates[: phrase.count]
@@ -343,10 +514,16 @@ class _Resolver:
         return self._unique(phrase, range(len(self.scene)))
 
     def pick(self, phrase: Phrase, cup: int) -> SubTaskSpec:
-        """Pick ``cup``: every matching cup still on the table fits the words."""
-        pool = self._matching(phrase, self.on_table)
+        """Pick ``cup``: every cup still on the table that the step's words fit matches."""
+        if phrase.names_each_color:
+            return self.pick_colored(cup)
+        pool = self._matching(Phrase(phrase.type, phrase.color), self.on_table)
         self.on_table.discard(cup)
         return SubTaskSpec("pick", "cup", phrase.color, cup, tuple(sorted(pool)))
+
+    def pick_colored(self, cup: int) -> SubTaskSpec:
+        """Pick ``cup`` with words that name its colour ("pick up the red cup")."""
+        return self.pick(Phrase("cup", self.scene[cup].color), cup)
 
     def place(self, phrase: Phrase, bin_index: int) -> SubTaskSpec:
         return SubTaskSpec("place", "bin", phrase.color, bin_index, (bin_index,))
