@@ -7,6 +7,8 @@ back to meanings (object type, colour, count). Words are lower case.
 
 from __future__ import annotations
 
+import functools
+
 from lcil.scene.objects import COLOR_NAMES
 
 # Verbs that start a clause. Whether a clause picks, places or does both comes from
@@ -133,6 +135,7 @@ HELD_OUT_NOUNS: dict[str, tuple[str, str]] = {
 }
 
 
+@functools.cache
 def known_words() -> frozenset[str]:
     """Every word a command may contain; anything else is an unknown word (a typo)."""
     pairs = {w for pair in EXCEPT_PAIRS for w in pair}
