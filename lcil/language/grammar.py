@@ -18,7 +18,7 @@ is one object):
      PDT DT? CD JJ? NNS | PRP PDT               "all three cups", "them all"
      JJ? NNS                                    "red cups" (a bare plural: all of them)
      PRP | NN-ALL RB-ELSE? | PDT                "it", "everything (else)", "all" (before "but")
-  X: IN-EXC+ O                                  "except the blue ones", "but the red cup"
+  X: IN-EXC+ (O | JJ (CC JJ)*)                  "except the blue ones", "but the red cup", "excluding red"
   V: VB RP?                                     "put", "pick up"
 
 A command is ``clause (CC clause)*`` with frame words (F) allowed before, after and
@@ -42,11 +42,11 @@ Tagged = list[tuple[str, str]]
 _CHUNK_GRAMMAR = r"""
 F: {<MD><PRP><UH>*}
    {<UH>+}
-M: {<IN|TO><DT><JJ-MATCH><NN|NNS>}
-   {<IN|TO><DT><NN|NNS><WDT><VBZ-MATCH><PRP\$><NN-COLOR>}
-   {<IN|TO><DT><NN|NNS><IN-OF><PRP\$><NN-COLOR>}
-   {<IN|TO><DT><NN|NNS><IN-OF><DT><JJ-SAME><NN-COLOR>}
-   {<IN|TO><DT><JJ-SAME><NN-COLOR><NN|NNS>}
+M: {<IN|TO><DT>?<JJ-MATCH><NN|NNS>}
+   {<IN|TO><DT>?<NN|NNS><WDT><VBZ-MATCH><PRP\$><NN-COLOR>}
+   {<IN|TO><DT>?<NN|NNS><IN-OF><PRP\$|DT>?<JJ-SAME|JJ-MATCH>?<NN-COLOR>}
+   {<IN|TO><DT>?<NN|NNS><JJ-MATCH><PRP\$><NN-COLOR>}
+   {<IN|TO><DT>?<JJ-SAME><NN-COLOR><NN|NNS>}
    {<IN|TO><PRP\$><JJ-MATCH|NN-COLOR>?<NN|NNS>}
 B: {<IN-BY><PRP\$>?<NN-COLOR>}
 L: {<IN|TO><DT><JJ>?<NN|NNS>}
@@ -69,6 +69,7 @@ O: {<PDT>?<DT>?<NN-REST>}
    {<NN-ALL>}
    {<PDT>}<IN-EXC>
 X: {<IN-EXC>+<O>}
+   {<IN-EXC>+<JJ>(<CC><JJ>)*}
 V: {<VB><RP>?}
 """
 
@@ -227,6 +228,9 @@ def clauses(tagged: Tagged) -> list[Clause]:
             pos += 1
         if label(pos) == "B" and not by_color:
             pos, by_color = pos + 1, True
+        while by_color and label(pos) == "X":  # "sort the cups by colour except the red ones"
+            objects[-1].exclusions.append(items[pos])
+            pos += 1
         result.append(Clause(verb, objects, location, by_color))
         if at(pos) is None:
             return result

@@ -113,6 +113,7 @@ class Phrase:
     text: str = ""
     exclude: tuple[Phrase, ...] = ()
     exact: bool = False
+    other: bool = False  # "the other one": one more of the group the previous phrase named
 
     @property
     def names_each_color(self) -> bool:
@@ -143,7 +144,10 @@ def _phrases(chunk: Chunk, default_type: str = "cup") -> list[Phrase]:
 
 def _excluded(x: Chunk) -> Chunk:
     """The object chunk inside an exclusion ("except the blue ones" -> "the blue ones")."""
-    return Chunk("O", [tok for tok in x.tokens if tok[1] != "IN-EXC"])
+    tokens = [tok for tok in x.tokens if tok[1] != "IN-EXC"]
+    if tokens[-1][1] == "JJ":  # "excluding red": the red ones
+        tokens.append(("ones", "NNS"))
+    return Chunk("O", tokens)
 
 
 def _coordinated(tokens) -> list:
@@ -184,8 +188,11 @@ def _phrase(chunk: Chunk, default_type: str = "cup") -> Phrase:
         return Phrase(None, pronoun=tokens[0][0], text=chunk.text)
     if tags[0] == "NN-ALL" or (len(tokens) == 1 and tokens[0][0] in V.PREDETERMINERS) or "NN-REST" in tags:
         return Phrase("cup", None, None, text=chunk.text)  # "everything (else)", "all (but ...)", "the rest"
-    if "JJ-REST" in tags:  # "the other cups", "the remaining red mugs"
+    if "JJ-REST" in tags:
         rest = [tok for tok in tokens if tok[1] != "JJ-REST"]
+        if rest[-1][1] == "NN":  # "the other one", "the other cup": one, of the group named before
+            return Phrase(**{**_phrase(Chunk("O", rest), default_type).__dict__, "text": chunk.text, "other": True})
+        # "the other cups", "the remaining red mugs": all that are left
         return Phrase(**{**_phrase(Chunk("O", [("all", "PDT"), *rest[1:]]), default_type).__dict__, "text": chunk.text})
     relation = None
     for k in range(1, len(tokens)):
@@ -344,12 +351,20 @@ def _expand(parts: list[Clause], scene: list[SceneObject]) -> list[SubTaskSpec]:
     held: Clause | None = None  # the clause whose pick left a cup in the gripper
     verb: Chunk | None = None
     where: Chunk | None = None  # the last clause's location
+    previous: Phrase | None = None  # the last object phrase, for "the other one"
     for part in parts:
+        if part.verb is not None and part.verb.words[0] in V.VERB_FORMS:  # "would you mind putting ..."
+            part = Clause(Chunk("V", [(V.VERB_FORMS[part.verb.words[0]], "VB"), *part.verb.tokens[1:]]), part.objects, part.location, part.by_color)
         verb = part.verb or verb
+        if verb.words[0] == "leave" and part.location is None:  # "... and leave the rest": nothing to do
+            for phrase in (p for o in part.objects for p in _phrases(o)):
+                _check_pickable(phrase)
+            continue
         if part.verb is None and part.location is None and where is not None:
             part = Clause(None, part.objects, where, part.by_color)  # "... into the bin, then the red cup"
         where = part.location or where
-        phrases = [p for o in part.objects for p in _phrases(o)]
+        phrases = [_after(p, previous) for o in part.objects for p in _phrases(o)]
+        previous = phrases[-1]
         first = phrases[0]
         if first.pronoun and len(phrases) > 1:
             raise CommandSyntaxError(f"'{first.text}' must be the only object of '{verb.text}'")
@@ -388,7 +403,16 @@ def _expand(parts: list[Clause], scene: list[SceneObject]) -> list[SubTaskSpec]:
             _check_pickable(phrase)
             for cup in resolver.cups(phrase):
                 out += [resolver.pick(phrase, cup), resolver.place(bin_phrase, bin_index)]
+    if not out:
+        raise UnsatisfiableError("the command leaves every cup where it is: there is nothing to do")
     return out
+
+
+def _after(phrase: Phrase, previous: Phrase | None) -> Phrase:
+    """ "the other one" takes the colour of the group named before it ("one of the blue cups")."""
+    if not phrase.other or phrase.color is not None or previous is None:
+        return phrase
+    return Phrase(**{**phrase.__dict__, "color": previous.color, "type": previous.type or phrase.type})
 
 
 def _sort_by_color(part: Clause, phrases: list[Phrase], resolver: _Resolver) -> list[SubTaskSpec]:

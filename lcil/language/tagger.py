@@ -177,6 +177,7 @@ def correct(tagged: list[tuple[str, str]]) -> list[tuple[str, str]]:
         # so a verb of the lexicon that starts the command is one.
         starts = i == start and (
             words[i] in V.VERBS
+            or words[i] in V.VERB_FORMS
             or (tags[i] in _VERBISH and (nxt is None or nxt in _STARTS_OBJECT | {"RP", "IN", "NNS"} or words[i + 1] == "up"))
         )
         after_and = i > start and _after_conjunction(tags, i) and tags[i] in _VERBISH - {"JJ"} and nxt in _STARTS_OBJECT | {"RP"}
@@ -227,7 +228,19 @@ def correct(tagged: list[tuple[str, str]]) -> list[tuple[str, str]]:
         if words[i] in V.PARTICLES and (tags[i - 1] == "VB" or tags[i - 1] in {"NN", "NNS"}):
             tags[i] = "RP"
     _coordinated_colours(words, tags)
+    _excluded_colours(words, tags)
     return list(zip(words, tags, strict=True))
+
+
+def _excluded_colours(words: list[str], tags: list[str]) -> None:
+    """ "every cup except red (and blue)": colours after "except" with no noun are adjectives."""
+    for i in range(len(words) - 1):
+        if tags[i] != "IN-EXC" or words[i + 1] not in V.COLORS:
+            continue
+        k = i + 1
+        while k < len(words) and (words[k] in V.COLORS or (words[k] == "and" and k + 1 < len(words) and words[k + 1] in V.COLORS)):
+            tags[k] = "JJ" if words[k] in V.COLORS else "CC"
+            k += 1
 
 
 def _after_conjunction(tags: list[str], i: int) -> bool:

@@ -16,7 +16,21 @@ from lcil.scene.objects import COLOR_NAMES
 PICK_VERBS = ("pick", "grab", "take", "lift", "grasp", "get", "collect", "fetch")
 PUT_VERBS = ("put", "place", "move", "drop", "set", "transfer", "bring", "stack")
 PLACE_VERBS = ("place", "put", "drop", "set", "release", "leave", "lower")
-VERBS = tuple(dict.fromkeys(PICK_VERBS + PUT_VERBS + PLACE_VERBS + ("sort",)))
+VERBS = tuple(dict.fromkeys(PICK_VERBS + PUT_VERBS + PLACE_VERBS + ("sort", "group", "arrange", "organise", "organize")))
+
+
+def _gerund(verb: str) -> str:
+    if verb.endswith("e") and verb not in ("see",):
+        return verb[:-1] + "ing"
+    if verb in ("put", "set", "drop", "get", "stop"):
+        return verb + verb[-1] + "ing"
+    if verb == "transfer":
+        return "transferring"
+    return verb + "ing"
+
+
+# "would you mind putting the cups ...": -ing forms stand for their verb.
+VERB_FORMS = {_gerund(v): v for v in VERBS}
 PARTICLES = ("up", "down", "over", "away", "back")  # "pick up the cup", "set the mug down in the bin"
 
 # Nouns: singular -> (plural, object type).
@@ -71,7 +85,7 @@ FRAME_PHRASES = (
     ("i", "want", "you", "to"), ("i", "would", "like", "you", "to"), ("i", "d", "like", "you", "to"),
     ("i", "need", "you", "to"), ("thanks", "a", "lot"), ("thank", "you", "very", "much"),
     ("thank", "you", "so", "much"), ("thanks", "so", "much"), ("for", "me"), ("as", "well"),
-    ("after", "that"), ("if", "you", "can"),
+    ("after", "that"), ("if", "you", "can"), ("would", "you", "mind"), ("do", "you", "mind"),
 )
 DATIVES = ("me",)  # "grab me the blue mug": after a verb, a frame word
 MODALS = ("can", "could", "would", "will")
@@ -85,8 +99,8 @@ EXCEPT_PAIRS = (("other", "than"), ("apart", "from"), ("except", "for"))
 # Sorting by property: "sort the cups by colour", "put every cup into the bin that
 # matches its colour", "put each cup in the matching bin", "... in the bin of the
 # same colour".
-SORT_VERBS = ("sort",)
-COLOR_NOUNS = ("colour", "color")
+SORT_VERBS = ("sort", "group", "arrange", "organise", "organize")
+COLOR_NOUNS = ("colour", "color", "colours", "colors")
 MATCHING = ("matching", "corresponding")
 MATCH_VERBS = ("matches", "match")
 RELATIVES = ("that", "which")
@@ -146,6 +160,7 @@ def known_words() -> frozenset[str]:
         | set(ONE_NOUNS + EVERYTHING + FRAME_WORDS + MODALS + ADDRESSEE + EXCEPT_WORDS)
         | {w for phrase in FRAME_PHRASES for w in phrase}
         | set(REST_NOUNS + REST_ADJECTIVES + ELSE + DATIVES)
+        | set(VERB_FORMS)
         | pairs
         | set(SORT_VERBS + COLOR_NOUNS + MATCHING + MATCH_VERBS + RELATIVES + POSSESSIVES + SAME)
         | set(PROPERTY_PREPOSITIONS)

@@ -298,3 +298,24 @@ def test_cli_main_runs_in_process_for_a_handful_of_phrasings(tmp_path):
         err = io.StringIO()
         with redirect_stderr(err):
             assert main(["parse", text, "--scene", str(scene), "--compact"]) == 0, err.getvalue()
+
+
+@pytest.mark.parametrize(
+    "command, expected",
+    [
+        ("would you mind putting the red cup in the green bin", RED_TO_GREEN),
+        ("organise the cups by colour", [("pi", "green", 5), ("pl", "green", 3)]),
+        ("place all cups into bins of matching colour", [("pi", "green", 5), ("pl", "green", 3)]),
+        ("put the cups into the bins matching their colours", [("pi", "green", 5), ("pl", "green", 3)]),
+        ("sort the cups by colour except the green one", []),
+        ("put every cup except red and blue in the yellow bin", [("pi", "green", 5), ("pl", "yellow", 4)]),
+        ("put one of the blue cups in the green bin and the other one in the yellow bin", [("pi", "blue", 1), ("pl", "green", 3), ("pi", "blue", 2), ("pl", "yellow", 4)]),
+        ("put the red cup in the green bin and leave the rest", RED_TO_GREEN),
+    ],
+)
+def test_gerunds_sort_synonyms_bare_exclusions_the_other_one_and_leave(command, expected):
+    if not expected:  # the only cup with a bin of its colour is left out
+        with pytest.raises(UnsatisfiableError, match="no cup has a bin of its colour"):
+            parse(command, SCENE)
+        return
+    assert steps(command) == expected
