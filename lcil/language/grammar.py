@@ -19,6 +19,7 @@ is one object):
      JJ? NNS                                    "red cups" (a bare plural: all of them)
      PRP | NN-ALL RB-ELSE? | PDT                "it", "everything (else)", "all" (before "but")
   X: IN-EXC+ (O | JJ (CC JJ)*)                  "except the blue ones", "but the red cup", "excluding red"
+     WDT VBZ-BE RB-NOT+ JJ (CC JJ)*             "that are not red" (and O: "the non-red cups")
   V: VB RP?                                     "put", "pick up"
 
 A command is ``clause (CC clause)*`` with frame words (F) allowed before, after and
@@ -43,14 +44,15 @@ _CHUNK_GRAMMAR = r"""
 F: {<MD><PRP><UH>*}
    {<UH>+}
 M: {<IN|TO><DT>?<JJ-MATCH><NN|NNS>}
-   {<IN|TO><DT>?<NN|NNS><WDT><VBZ-MATCH><PRP\$><NN-COLOR>}
+   {<IN|TO><DT>?<NN|NNS><WDT><VBZ-MATCH><PRP\$|DT>?<JJ-SAME>?<NN-COLOR>}
    {<IN|TO><DT>?<NN|NNS><IN-OF><PRP\$|DT>?<JJ-SAME|JJ-MATCH>?<NN-COLOR>}
    {<IN|TO><DT>?<NN|NNS><JJ-MATCH><PRP\$><NN-COLOR>}
    {<IN|TO><DT>?<JJ-SAME><NN-COLOR><NN|NNS>}
    {<IN|TO><PRP\$><JJ-MATCH|NN-COLOR>?<NN|NNS>}
 B: {<IN-BY><PRP\$>?<NN-COLOR>}
 L: {<IN|TO><DT><JJ>?<NN|NNS>}
-O: {<PDT>?<DT>?<NN-REST>}
+O: {<PDT>?<DT>?<RB-NOT><JJ><NN|NNS>}
+   {<PDT>?<DT>?<NN-REST>}
    {<PDT>?<DT><JJ-REST><JJ>?<NN|NNS>}
    {<NN-ALL><RB-ELSE>?}
    {<PDT|DT|CD><IN-PART><DT><JJ>?<NNS>}
@@ -70,6 +72,7 @@ O: {<PDT>?<DT>?<NN-REST>}
    {<PDT>}<IN-EXC>
 X: {<IN-EXC>+<O>}
    {<IN-EXC>+<JJ>(<CC><JJ>)*}
+   {<WDT><VBZ-BE><RB-NOT>+<JJ>(<CC><JJ>)*}
 V: {<VB><RP>?}
 """
 

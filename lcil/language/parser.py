@@ -136,7 +136,7 @@ def _phrases(chunk: Chunk, default_type: str = "cup") -> list[Phrase]:
     out = []
     for part in parts:
         phrase = _phrase(Chunk("O", part), default_type)
-        out.append(Phrase(**{**phrase.__dict__, "exclude": exclude, "text": chunk.text if len(parts) == 1 else phrase.text}))
+        out.append(Phrase(**{**phrase.__dict__, "exclude": phrase.exclude + exclude, "text": chunk.text if len(parts) == 1 else phrase.text}))
     if exclude and any(p.superlative or p.relation or p.pronoun for p in out):
         raise CommandSyntaxError(f"'{chunk.text}': 'except' follows a group such as 'all the cups' or 'every cup'")
     return out
@@ -144,7 +144,7 @@ def _phrases(chunk: Chunk, default_type: str = "cup") -> list[Phrase]:
 
 def _excluded(x: Chunk) -> Chunk:
     """The object chunk inside an exclusion ("except the blue ones" -> "the blue ones")."""
-    tokens = [tok for tok in x.tokens if tok[1] != "IN-EXC"]
+    tokens = [tok for tok in x.tokens if tok[1] not in ("IN-EXC", "WDT", "VBZ-BE", "RB-NOT")]
     if tokens[-1][1] == "JJ":  # "excluding red": the red ones
         tokens.append(("ones", "NNS"))
     return Chunk("O", tokens)
@@ -188,6 +188,12 @@ def _phrase(chunk: Chunk, default_type: str = "cup") -> Phrase:
         return Phrase(None, pronoun=tokens[0][0], text=chunk.text)
     if tags[0] == "NN-ALL" or (len(tokens) == 1 and tokens[0][0] in V.PREDETERMINERS) or "NN-REST" in tags:
         return Phrase("cup", None, None, text=chunk.text)  # "everything (else)", "all (but ...)", "the rest"
+    if "RB-NOT" in tags:  # "the non-red cups": all the cups but the red ones
+        k = tags.index("RB-NOT")
+        kept = [tok for tok in tokens[:k] if tok[1] in ("DT", "PDT")] or [("", "DT")]  # "non-red cups": a bare plural
+        base = _phrase(Chunk("O", [*kept, tokens[-1]]), default_type)
+        left_out = Phrase(base.type, _color(tokens[k + 1][0]), None)
+        return Phrase(**{**base.__dict__, "exclude": (left_out,), "text": chunk.text})
     if "JJ-REST" in tags:
         rest = [tok for tok in tokens if tok[1] != "JJ-REST"]
         if rest[-1][1] == "NN":  # "the other one", "the other cup": one, of the group named before

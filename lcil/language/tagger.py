@@ -134,6 +134,15 @@ def _fixed_tags(words: list[str], tags: list[str]) -> set[int]:
         elif w in V.DATIVES and i > 0 and tags[i - 1] in ("VB", "VBP", "NN", "RP"):
             tags[i] = "UH"  # "grab me the blue mug"
             fixed.add(i)
+        elif w in V.BE_VERBS and i > 0 and words[i - 1] in V.RELATIVES:
+            tags[i] = "VBZ-BE"  # "that is (not) ...": the relative clause of an exclusion
+            fixed.add(i)
+            if w in ("isn", "aren") and nxt == "t":
+                tags[i + 1] = "RB-NOT"
+                fixed.add(i + 1)
+        elif w == "not" or (w == "non" and nxt in V.COLORS):
+            tags[i] = "RB-NOT"
+            fixed.add(i)
         elif w == "next" and nxt == "to":  # "next to the bin" is a place, not a frame word
             continue
         elif w in _FIXED and i not in fixed:
@@ -204,7 +213,7 @@ def correct(tagged: list[tuple[str, str]]) -> list[tuple[str, str]]:
             first += 1
         end = first
         while end < n:
-            if end in fixed and tags[end] not in ("JJ-MATCH", "JJ-SAME", "NN-COLOR", "JJ-REST", "NN-REST"):
+            if end in fixed and tags[end] not in ("JJ-MATCH", "JJ-SAME", "NN-COLOR", "JJ-REST", "NN-REST", "RB-NOT"):
                 break
             if end > first and _SUPERLATIVE.fullmatch(words[end]):
                 tags[end] = "JJS"  # "the cup nearest (to) the bin"
@@ -235,7 +244,7 @@ def correct(tagged: list[tuple[str, str]]) -> list[tuple[str, str]]:
 def _excluded_colours(words: list[str], tags: list[str]) -> None:
     """ "every cup except red (and blue)": colours after "except" with no noun are adjectives."""
     for i in range(len(words) - 1):
-        if tags[i] != "IN-EXC" or words[i + 1] not in V.COLORS:
+        if tags[i] not in ("IN-EXC", "RB-NOT") or words[i + 1] not in V.COLORS:
             continue
         k = i + 1
         while k < len(words) and (words[k] in V.COLORS or (words[k] == "and" and k + 1 < len(words) and words[k + 1] in V.COLORS)):

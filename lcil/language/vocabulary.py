@@ -102,7 +102,10 @@ EXCEPT_PAIRS = (("other", "than"), ("apart", "from"), ("except", "for"))
 SORT_VERBS = ("sort", "group", "arrange", "organise", "organize")
 COLOR_NOUNS = ("colour", "color", "colours", "colors")
 MATCHING = ("matching", "corresponding")
-MATCH_VERBS = ("matches", "match")
+MATCH_VERBS = ("matches", "match", "has", "have")  # "the bin that has the same colour"
+# "every cup that is not blue", "the cups that aren't red", "the non-red cups".
+BE_VERBS = ("is", "are", "isn", "aren")
+NEGATIONS = ("not", "t", "non")
 RELATIVES = ("that", "which")
 POSSESSIVES = ("its", "their")
 SAME = ("same",)
@@ -161,6 +164,7 @@ def known_words() -> frozenset[str]:
         | {w for phrase in FRAME_PHRASES for w in phrase}
         | set(REST_NOUNS + REST_ADJECTIVES + ELSE + DATIVES)
         | set(VERB_FORMS)
+        | set(BE_VERBS + NEGATIONS)
         | pairs
         | set(SORT_VERBS + COLOR_NOUNS + MATCHING + MATCH_VERBS + RELATIVES + POSSESSIVES + SAME)
         | set(PROPERTY_PREPOSITIONS)

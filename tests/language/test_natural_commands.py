@@ -111,6 +111,7 @@ def test_a_part_without_verb_or_location_goes_where_the_last_went():
         "put every cup in the matching bin",
         "put each cup into its matching bin",
         "put the cups in their bins",
+        "put every cup in the bin that has the same colour",
     ],
 )
 def test_sorting_by_property_sends_each_cup_to_its_own_colour(command):
@@ -135,9 +136,18 @@ def test_sorting_by_colour_needs_a_cup_with_a_bin_of_its_colour():
         ("put everything except the red and blue cups in the yellow bin", [5]),
         ("put every cup in the yellow bin except the blue ones", [5, 0]),
         ("put all the cups apart from the green one into the yellow bin", [1, 0, 2]),
+        ("put every cup that is not blue in the yellow bin", [5, 0]),
+        ("put the cups that aren't red or green in the yellow bin", None),
+        ("put the cups that aren't red in the yellow bin", [5, 1, 2]),
+        ("put all the non-red cups in the yellow bin", [5, 1, 2]),
+        ("put every non-blue cup in the yellow bin", [5, 0]),
     ],
 )
 def test_exclusion_names_each_picked_cups_colour(command, expected):
+    if expected is None:  # "or" joins no colours here: refused, never guessed
+        with pytest.raises(ParseError):
+            parse(command, SCENE)
+        return
     out = parse(command, SCENE)
     picks = [s for s in out if s.action == "pick"]
     assert [s.target for s in picks] == expected
