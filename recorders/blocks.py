@@ -15,6 +15,7 @@ from pathlib import Path
 
 from lcil.demos.records import CommandRecord
 from lcil.demos.rollout import DemoSettings, record_command
+from recorders.mcap_formats import LogFormat
 from recorders.mcap_log import log_path, write_log
 from recorders.planning import ScenePlan
 
@@ -36,7 +37,7 @@ def record_block(
     shard_root: Path,
     log_dir: Path,
     vcodec: str,
-    log_images: str | None,
+    log_format: LogFormat,
     report,
 ) -> None:
     """Record the block's scenes in order into a new shard, committing a log per scene."""
@@ -46,21 +47,23 @@ def record_block(
     sink = LeRobotSink(shard_root, "lcil/shard", settings.fps, settings.camera.height, settings.camera.width, vcodec)
     for plan in block:
         record = record_command(plan.seed, settings, max_subtasks=plan.cap)
-        write_log(record, log_path(log_dir, plan.seed), settings=settings_dict(settings), images=log_images)
+        write_log(
+            record, log_path(log_dir, plan.seed), settings=settings_dict(settings), images=log_format.images, encoding=log_format.encoding
+        )
         sink.add(record)
         report(("scene", plan.seed, scene_result(record)))
     sink.finalize()
     complete_marker(shard_root).write_text("")
 
 
-def record_block_afresh(block, settings, shard_root, log_dir, vcodec, log_images, report) -> None:
+def record_block_afresh(block, settings, shard_root, log_dir, vcodec, log_format, report) -> None:
     """:func:`record_block` from an empty shard: a retried block (its worker or node
     died) starts over and rewrites its logs, so no seed lands twice."""
     shard_root = Path(shard_root)
     complete_marker(shard_root).unlink(missing_ok=True)
     if shard_root.exists():
         shutil.rmtree(shard_root)
-    record_block(block, settings, shard_root, log_dir, vcodec, log_images, report)
+    record_block(block, settings, shard_root, log_dir, vcodec, log_format, report)
 
 
 def complete_marker(shard_root: Path) -> Path:

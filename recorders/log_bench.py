@@ -1,9 +1,10 @@
-"""``lcil bench logs``: what the MCAP logs' camera channel costs and loses, per format.
+"""``lcil bench logs``: what the MCAP logs cost and lose, per format.
 
-Records the same episodes twice into scratch folders, once with H.264 logs and once
-with raw rgb8 logs, and reports bytes per frame of each against the dataset's mp4,
-the recording time, and how far a dataset converted from the H.264 logs lies from
-the one recorded directly (PSNR of the decoded video frames).
+Records the same episodes into scratch folders once per format (camera channel H.264
+or raw rgb8; messages JSON or ROS 2 CDR) and reports bytes per frame of each against
+the dataset's mp4, the recording time, the writer's own time per frame (the logs
+read back and written again), and how far a dataset converted from the H.264 logs
+lies from the one recorded directly (PSNR of the decoded video frames).
 """
 
 from __future__ import annotations
@@ -20,13 +21,18 @@ from recorders.convert import convert
 from recorders.record import RecordRequest, record
 
 
+FORMATS = (("h264", "json"), ("raw", "json"), ("h264", "ros2"), ("raw", "ros2"))
+
+
 @dataclass(frozen=True)
 class LogFormatRow:
     log_images: str
+    log_encoding: str
     frames: int
     log_bytes_per_frame: float
     mp4_bytes_per_frame: float
     seconds: float
+    write_ms_per_frame: float
 
     @property
     def ratio_to_mp4(self) -> float:
@@ -48,17 +54,18 @@ def bench_logs(episodes: int = 60, workers: int = 2, settings: DemoSettings | No
     settings = settings or DemoSettings()
     rows, converted_psnr = [], None
     with tempfile.TemporaryDirectory(prefix="lcil-bench-logs-") as tmp:
-        for fmt in ("h264", "raw"):
-            out = Path(tmp) / fmt / "lcil" / "data"
+        for fmt, encoding in FORMATS:
+            out = Path(tmp) / f"{fmt}-{encoding}" / "lcil" / "data"
             start = time.perf_counter()
             record(RecordRequest(out=out, episodes=episodes, seed=0, workers=workers, settings=settings,
-                                 log_images=fmt, progress=False))
+                                 log_images=fmt, log_encoding=encoding, progress=False))
             seconds = time.perf_counter() - start
             frames = LeRobotDataset("lcil/data", root=out, video_backend="pyav").num_frames
             logs = out.with_name("data.mcap")
-            rows.append(LogFormatRow(fmt, frames, _bytes(logs, "scene-*.mcap") / frames,
-                                     _bytes(out / "videos", "**/*.mp4") / frames, round(seconds, 1)))
-            if fmt == "h264":
+            rows.append(LogFormatRow(fmt, encoding, frames, _bytes(logs, "scene-*.mcap") / frames,
+                                     _bytes(out / "videos", "**/*.mp4") / frames, round(seconds, 1),
+                                     _write_ms_per_frame(logs, fmt, encoding, Path(tmp) / "rewrite.mcap")))
+            if (fmt, encoding) == ("h264", "json"):
                 again = Path(tmp) / "converted" / "lcil" / "data"
                 convert([logs], again)
                 a = LeRobotDataset("lcil/data", root=out, video_backend="pyav")
@@ -69,12 +76,29 @@ def bench_logs(episodes: int = 60, workers: int = 2, settings: DemoSettings | No
     return {"rows": [{**asdict(r), "ratio_to_mp4": r.ratio_to_mp4} for r in rows], "converted_psnr_db": converted_psnr}
 
 
+def _write_ms_per_frame(logs: Path, images: str, encoding: str, scratch: Path) -> float:
+    """The log writer alone (H.264 encoding included): each log read back and written again."""
+    from recorders.mcap_log import read_log, write_log
+
+    seconds, frames = 0.0, 0
+    for path in sorted(logs.glob("scene-*.mcap")):
+        rec, settings = read_log(path)
+        start = time.perf_counter()
+        write_log(rec, scratch, settings=settings, origin_ns=0, images=images, encoding=encoding)
+        seconds += time.perf_counter() - start
+        frames += sum(ep.length for ep in rec.episodes)
+    return round(1e3 * seconds / max(frames, 1), 3)
+
+
 def markdown(result: dict) -> str:
-    lines = ["| log images | frames | log bytes/frame | mp4 bytes/frame | log / mp4 | recording s |", "|---|---|---|---|---|---|"]
+    lines = [
+        "| log images | messages | frames | log bytes/frame | mp4 bytes/frame | log / mp4 | writer ms/frame | recording s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in result["rows"]:
         lines.append(
-            f"| {r['log_images']} | {r['frames']} | {r['log_bytes_per_frame']:.0f} | {r['mp4_bytes_per_frame']:.0f} | "
-            f"{r['ratio_to_mp4']:.2f} | {r['seconds']:.1f} |"
+            f"| {r['log_images']} | {r['log_encoding']} | {r['frames']} | {r['log_bytes_per_frame']:.0f} | "
+            f"{r['mp4_bytes_per_frame']:.0f} | {r['ratio_to_mp4']:.2f} | {r['write_ms_per_frame']:.2f} | {r['seconds']:.1f} |"
         )
     lines.append("")
     lines.append(f"Dataset converted from the H.264 logs against the one recorded directly: "

@@ -37,9 +37,12 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-from lcil.scene.objects import SceneSpec, decode_class
 from lcil.demos.records import CommandRecord, EpisodeRecord
+from lcil.scene.objects import SceneSpec, decode_class
 from lcil.scene.robot import ROBOT_TYPE
+from lcil.sim.camera import top_camera
+from recorders import mcap_ros2
+from recorders.mcap_formats import DEFAULT_LOG_ENCODING, LOG_ENCODINGS, LogFormat  # noqa: F401 (re-exported)
 from recorders.mcap_schemas import SCHEMAS
 from recorders.mcap_video import VideoLogError, decode_h264, encode_h264, log_image_format
 
@@ -55,21 +58,35 @@ def _time(sec_ns: int) -> dict:
     return {"sec": sec_ns // 1_000_000_000, "nsec": sec_ns % 1_000_000_000}
 
 
-class _JsonWriter:
-    def __init__(self, stream):
+class _Writer:
+    """One log's MCAP writer: lcil's messages in JSON or, with ``encoding="ros2"``, CDR."""
+
+    def __init__(self, stream, encoding: str = "json"):
+        if encoding not in LOG_ENCODINGS:
+            raise ValueError(f"unknown log encoding {encoding!r}; expected one of {', '.join(LOG_ENCODINGS)}")
+        self.encoding = encoding
         self.writer = Writer(stream, compression=CompressionType.ZSTD)
-        self.writer.start(profile="", library="lcil")
+        self.writer.start(profile="ros2" if encoding == "ros2" else "", library="lcil")
         self.channels: dict[str, int] = {}
-        schema_ids = {name: self.writer.register_schema(name, "jsonschema", json.dumps(s).encode()) for name, s in SCHEMAS.items()}
-        self._schema_ids = schema_ids
+        if encoding == "ros2":
+            self._schema_ids = {
+                name: self.writer.register_schema(ros_type, "ros2msg", mcap_ros2.msgdef(ros_type).encode())
+                for name, ros_type in mcap_ros2.TYPES.items()
+            }
+        else:
+            self._schema_ids = {
+                name: self.writer.register_schema(name, "jsonschema", json.dumps(s).encode()) for name, s in SCHEMAS.items()
+            }
 
     def channel(self, topic: str, schema: str) -> int:
         if topic not in self.channels:
-            self.channels[topic] = self.writer.register_channel(topic, "json", self._schema_ids[schema])
+            encoding = "cdr" if self.encoding == "ros2" else "json"
+            self.channels[topic] = self.writer.register_channel(topic, encoding, self._schema_ids[schema])
         return self.channels[topic]
 
     def write(self, topic: str, schema: str, t_ns: int, message: dict) -> None:
-        self.write_raw(topic, schema, t_ns, json.dumps(message).encode())
+        data = mcap_ros2.encode(schema, message) if self.encoding == "ros2" else json.dumps(message).encode()
+        self.write_raw(topic, schema, t_ns, data)
 
     def write_raw(self, topic: str, schema: str, t_ns: int, data: bytes) -> None:
         self.writer.add_message(self.channel(topic, schema), t_ns, data, t_ns)
@@ -84,6 +101,7 @@ def write_log(
     settings: dict | None = None,
     origin_ns: int | None = None,
     images: str | None = None,
+    encoding: str = DEFAULT_LOG_ENCODING,
 ) -> Path:
     """Write ``record`` to ``path`` atomically (temporary file, then rename).
 
@@ -104,7 +122,8 @@ def write_log(
         images == "h264" and frames
     ) else None
     with open(tmp, "wb") as stream:
-        w = _JsonWriter(stream)
+        w = _Writer(stream, encoding)
+        ros2 = encoding == "ros2"
         scene = record.scene.to_dict()
         header = {
             "scene": scene,
@@ -117,6 +136,7 @@ def write_log(
             "log_images": images,
             "settings": settings or {},
         }
+        camera = top_camera(height, width)
         # Where outside MCAP tools look first (MCAP metadata: string to string).
         w.writer.add_metadata(
             "lcil",
@@ -128,12 +148,16 @@ def write_log(
                 "robot_type": ROBOT_TYPE,
                 "timeline_origin_ns": str(origin),
                 "log_images": images,
+                "log_encoding": encoding,
                 "lcil_version": _version(),
                 "world": json.dumps(scene, sort_keys=True),
                 "settings": json.dumps(settings or {}, sort_keys=True),
             },
         )
         w.write("/lcil/scene", "lcil.Scene", origin, header)
+        if ros2:
+            w.write("/tf_static", "tf2_msgs.TFMessage", origin, mcap_ros2.camera_transform(origin, camera))
+            w.write("/task_description", "std_msgs.String", origin, {"data": record.command})
         w.write("/lcil/command", "foxglove.Log", origin, _log(origin, record.command, "command"))
         t = 0
         for ep in record.episodes:
@@ -157,10 +181,19 @@ def write_log(
                         "action": ep.actions[k].tolist(),
                     },
                 )
-                if units is None:
+                if ros2:  # the standard types outside ROS 2 readers look for
+                    w.write("/joint_states", "sensor_msgs.JointState", t_ns, mcap_ros2.joint_state(t_ns, ep.states[k]))
+                    w.write("/robot/joint_targets", "sensor_msgs.JointState", t_ns, mcap_ros2.joint_state(t_ns, ep.actions[k]))
+                    gripper = mcap_ros2.joint_state(t_ns, ep.actions[k][-1:], ["gripper_width"])
+                    w.write("/gripper/command", "sensor_msgs.JointState", t_ns, gripper)
+                    w.write("/camera/top/camera_info", "sensor_msgs.CameraInfo", t_ns, mcap_ros2.camera_info(t_ns, camera))
+                if units is None and ros2:
+                    w.write("/camera/top", "foxglove.RawImage", t_ns, _raw_image(ep.images[k], t_ns))
+                elif units is None:
                     w.write_raw("/camera/top", "foxglove.RawImage", t_ns, _raw_image_json(ep.images[k], t_ns))
                 else:
-                    w.write("/camera/top", "foxglove.CompressedVideo", t_ns, _video_message(next(units), t_ns))
+                    unit = next(units)
+                    w.write("/camera/top", "foxglove.CompressedVideo", t_ns, _video_message(unit if ros2 else base64.b64encode(unit).decode(), t_ns))
                 t += 1
         w.finish()
         stream.flush()
@@ -190,8 +223,15 @@ def _image_size(record: CommandRecord, settings: dict) -> tuple[int, int]:
     return int(camera.get("height", 240)), int(camera.get("width", 320))
 
 
-def _video_message(unit: bytes, t_ns: int) -> dict:
-    return {"timestamp": _time(t_ns), "frame_id": "top", "data": base64.b64encode(unit).decode(), "format": "h264"}
+def _video_message(data: bytes | str, t_ns: int) -> dict:
+    """``data``: the access unit (CDR), or its base64 text (JSON)."""
+    return {"timestamp": _time(t_ns), "frame_id": "top", "data": data, "format": "h264"}
+
+
+def _raw_image(image: np.ndarray, t_ns: int) -> dict:
+    h, w = image.shape[:2]
+    data = np.ascontiguousarray(image).tobytes()
+    return {"timestamp": _time(t_ns), "frame_id": "top", "width": w, "height": h, "encoding": "rgb8", "step": w * 3, "data": data}
 
 
 def _version() -> str:
@@ -260,13 +300,31 @@ class LogError(ValueError):
     """An MCAP file that is not a complete lcil command log."""
 
 
+def decode_message(schema, channel, data: bytes) -> dict:
+    """A message of an lcil log as its JSON form, whichever encoding the channel uses."""
+    if channel.message_encoding == "cdr":
+        return mcap_ros2.decode(schema.name, data)
+    if channel.message_encoding == "json":
+        return json.loads(data)
+    raise LogError(f"channel {channel.topic}: message encoding {channel.message_encoding!r}; lcil writes json or cdr")
+
+
+def _bytes(data: bytes | str) -> bytes:
+    """Image bytes: raw in CDR, base64 text in JSON."""
+    return data if isinstance(data, bytes | bytearray) else base64.b64decode(data)
+
+
 def read_log(path: Path) -> tuple[CommandRecord, dict]:
     """Rebuild the :class:`CommandRecord` (and recording settings) from a log."""
     path = Path(path)
     try:
         with open(path, "rb") as stream:
             reader = make_reader(stream)
-            messages = [(ch.topic, msg.log_time, json.loads(msg.data)) for _, ch, msg in reader.iter_messages(log_time_order=True)]
+            messages = [
+                (ch.topic, msg.log_time, decode_message(schema, ch, msg.data))
+                for schema, ch, msg in reader.iter_messages(log_time_order=True)
+                if ch.topic not in mcap_ros2.STANDARD_TOPICS  # they repeat what lcil's channels hold
+            ]
     except LogError:
         raise
     except Exception as exc:  # mcap raises several types for truncated or foreign files
@@ -295,11 +353,11 @@ def read_log(path: Path) -> tuple[CommandRecord, dict]:
         elif topic == "/camera/top" and "format" in m:  # foxglove.CompressedVideo
             if m["format"] != "h264":
                 raise LogError(f"{path}: camera video format {m['format']!r}, expected 'h264'")
-            video.append((t_ns, base64.b64decode(m["data"])))
+            video.append((t_ns, _bytes(m["data"])))
         elif topic == "/camera/top":
             if m.get("encoding") != "rgb8":
                 raise LogError(f"{path}: camera image encoding {m.get('encoding')!r}, expected 'rgb8'")
-            pixels = np.frombuffer(base64.b64decode(m["data"]), dtype=np.uint8)
+            pixels = np.frombuffer(_bytes(m["data"]), dtype=np.uint8)
             images_at[t_ns] = pixels.reshape(m["height"], m["width"], 3)
     if video:
         try:

@@ -27,6 +27,7 @@ from lcil.demos.rollout import DemoSettings
 from lcil.parallel import processes
 from recorders.blocks import WORKER_PRELOAD, SceneResult, complete_marker, record_block, record_block_afresh, scene_result, settings_dict
 from recorders.layout import DatasetLayout, RecordError, display_path
+from recorders.mcap_formats import DEFAULT_LOG_ENCODING, LOG_ENCODINGS, LogFormat
 from recorders.mcap_log import log_path, read_log
 from recorders.planning import ScenePlan, logged_seeds, partition, plan_scenes
 
@@ -43,10 +44,15 @@ class RecordRequest:
     repo_id: str | None = None
     vcodec: str | None = None
     log_images: str | None = None  # the logs' camera channel: "h264" (default, even sides) or "raw"
+    log_encoding: str = DEFAULT_LOG_ENCODING  # the logs' messages: "ros2" (CDR) or "json"
     progress: bool = True
     argv: str = ""
     backend: str = "local"  # "local" (worker processes) or "ray"
     ray_address: str | None = None  # an existing Ray cluster; None starts a local Ray instance
+
+    @property
+    def log_format(self) -> LogFormat:
+        return LogFormat(self.log_images, self.log_encoding)
 
     @property
     def dataset_repo_id(self) -> str:
@@ -116,6 +122,8 @@ def record(request: RecordRequest) -> RunSummary:
     if request.backend == "local" and request.workers > 1:
         processes.start_worker_server(WORKER_PRELOAD)  # its imports run beside the checks below
     _check_codec(request.vcodec, settings, request.log_images)
+    if request.log_encoding not in LOG_ENCODINGS:
+        raise RecordError(f"--log-encoding must be one of {', '.join(LOG_ENCODINGS)}; got {request.log_encoding!r}")
     layout = DatasetLayout.at(request.out)
     layout.check_writable()
     summary = RunSummary()
@@ -257,10 +265,10 @@ def _run_blocks(layout, request, blocks, round_no, summary, bar) -> list[Path | 
     if request.backend == "ray":
         return _run_blocks_on_ray(request, blocks, roots, layout, summary, on_event)
     if len(blocks) == 1:
-        record_block(blocks[0], request.settings, roots[0], layout.mcap_dir, request.vcodec, request.log_images, on_event)
+        record_block(blocks[0], request.settings, roots[0], layout.mcap_dir, request.vcodec, request.log_format, on_event)
         return roots
     jobs = [
-        (b, request.settings, str(r), str(layout.mcap_dir), request.vcodec, request.log_images) for b, r in zip(blocks, roots)
+        (b, request.settings, str(r), str(layout.mcap_dir), request.vcodec, request.log_format) for b, r in zip(blocks, roots)
     ]
     errors = processes.run_jobs(record_block, jobs, on_event, WORKER_PRELOAD)
     if errors:
@@ -281,7 +289,7 @@ def _run_blocks_on_ray(request, blocks, roots, layout, summary, on_event) -> lis
         on_event(event)
 
     jobs = [
-        (b, request.settings, str(r), str(layout.mcap_dir), request.vcodec, request.log_images) for b, r in zip(blocks, roots)
+        (b, request.settings, str(r), str(layout.mcap_dir), request.vcodec, request.log_format) for b, r in zip(blocks, roots)
     ]
     try:
         finished = ray_cluster.run_blocks(record_block_afresh, jobs, on_node_event, request.ray_address)

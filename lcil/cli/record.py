@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from lcil.cli.common import add_scene_options, demo_settings
+from recorders.mcap_formats import DEFAULT_LOG_ENCODING, LOG_ENCODINGS
 
 DEFAULT_OUT = Path("datasets/lcil/pick_place")
 DEFAULT_EPISODES = 200
@@ -25,6 +26,7 @@ def cmd_record(args) -> int:
         repo_id=args.repo_id,
         vcodec=args.vcodec,
         log_images=args.log_images,
+        log_encoding=args.log_encoding,
         progress=not args.quiet,
         argv="lcil " + shlex.join(sys.argv[1:]),
         backend=args.backend,
@@ -96,6 +98,11 @@ def register(sub) -> None:
     rec.add_argument(
         "--log-images", default=None, choices=("h264", "raw"),
         help="the MCAP logs' camera channel: h264 (default; raw for odd image sides) or raw rgb8 (lossless)",
+    )
+    rec.add_argument(
+        "--log-encoding", default=DEFAULT_LOG_ENCODING, choices=LOG_ENCODINGS,
+        help=f"the MCAP logs' messages: ros2 (CDR, what ROS 2 readers and outside graders decode) or json "
+        f"(Foxglove's JSON schemas); default {DEFAULT_LOG_ENCODING}",
     )
     rec.add_argument("--quiet", action="store_true", help="no progress bar")
     rec.add_argument("--backend", default="local", choices=("local", "ray"), help="worker processes (default) or Ray tasks")

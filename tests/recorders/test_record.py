@@ -19,7 +19,7 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
-from recorders.mcap_log import read_log
+from recorders.mcap_log import decode_message, read_log
 from recorders.merge import dataset_seeds
 from recorders.planning import plan_scenes
 from recorders.record import RecordRequest, record
@@ -50,8 +50,8 @@ def load(root: Path, repo_id: str):
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     """A small dataset recorded through the Python API, shared by read-only tests."""
-    from lcil.sim.table_top import CameraConfig
     from lcil.demos.rollout import DemoSettings
+    from lcil.sim.table_top import CameraConfig
 
     root = tmp_path_factory.mktemp("rec") / "lcil" / "pick_place"
     settings = DemoSettings(camera=CameraConfig(height=64, width=80))
@@ -176,10 +176,9 @@ def test_mcap_logs_round_trip_the_dataset(recorded):
     assert offset == len(states)
 
 
-def test_every_log_message_validates_against_its_schema_on_one_timeline(recorded):
-    """What outside MCAP readers see: schemas with required fields, a metadata record,
-    real log times, and the object boxes at the rate of the frames they annotate."""
-    import jsonschema
+def test_every_log_carries_its_metadata_on_one_timeline(recorded):
+    """What outside MCAP readers see: a metadata record, real log times, and the object
+    boxes at the rate of the frames they annotate (default encoding: ROS 2)."""
     from mcap.reader import make_reader
 
     root, _ = recorded
@@ -189,22 +188,43 @@ def test_every_log_message_validates_against_its_schema_on_one_timeline(recorded
             metadata = {m.name: m.metadata for m in reader.iter_metadata()}
             times, counts = {}, {}
             for schema, channel, message in reader.iter_messages(log_time_order=True):
-                data = json.loads(message.data)
-                jsonschema.validate(data, json.loads(schema.data))
-                assert schema.data and "required" in json.loads(schema.data), schema.name
+                assert channel.message_encoding == "cdr", channel.topic
                 counts[channel.topic] = counts.get(channel.topic, 0) + 1
                 times.setdefault(channel.topic, []).append(message.log_time)
                 if channel.topic == "/lcil/scene":
-                    header = data
+                    header = decode_message(schema, channel, message.data)
         lcil = metadata["lcil"]
         assert lcil["robot_type"] == header["robot_type"] == "franka_panda" and lcil["fps"] == "10"
         assert int(lcil["scene_seed"]) == header["scene"]["seed"] and lcil["command"] == header["command"]
-        assert json.loads(lcil["world"]) == header["scene"] and lcil["lcil_version"]
+        assert json.loads(lcil["world"]) == header["scene"] and lcil["lcil_version"] and lcil["log_encoding"] == "ros2"
         origin = int(lcil["timeline_origin_ns"])
         assert origin == header["timeline_origin_ns"] > 1_700_000_000 * 10**9  # a real time, not 1970
         assert min(min(t) for t in times.values()) == origin
-        assert counts["/camera/top/objects"] == counts["/robot"] == counts["/camera/top"]
-        assert times["/camera/top/objects"] == times["/camera/top"]
+        assert counts["/camera/top/objects"] == counts["/robot"] == counts["/camera/top"] == counts["/joint_states"]
+        assert times["/camera/top/objects"] == times["/camera/top"] == times["/joint_states"]
+
+
+def test_json_logs_validate_against_their_schemas_and_read_back_the_same(recorded, tmp_path):
+    """--log-encoding json: every message validates against its JSON schema (required
+    fields everywhere), and the log reads back as the same record as the ROS 2 one."""
+    import jsonschema
+    from mcap.reader import make_reader
+
+    root, _ = recorded
+    out = tmp_path / "lcil" / "json"
+    run_lcil("record", "--episodes", "2", "--seed", "0", "--workers", "1", "--out", str(out), "--log-encoding", "json",
+             "--quiet", *SMALL)
+    for path in sorted(out.with_name("json.mcap").glob("scene-*.mcap")):
+        with open(path, "rb") as stream:
+            for schema, channel, message in make_reader(stream).iter_messages():
+                assert channel.message_encoding == "json" and schema.encoding == "jsonschema"
+                jsonschema.validate(json.loads(message.data), json.loads(schema.data))
+                assert "required" in json.loads(schema.data), schema.name
+        ros2_log = root.with_name("pick_place.mcap") / path.name
+        a, b = read_log(path)[0], read_log(ros2_log)[0]
+        assert a.command == b.command and len(a.episodes) <= len(b.episodes)
+        for x, y in zip(a.episodes, b.episodes):
+            assert np.array_equal(x.states, y.states) and np.array_equal(x.actions, y.actions) and x.task == y.task
 
 
 def test_convert_repackages_logs_into_the_same_dataset(recorded, tmp_path):
@@ -255,7 +275,7 @@ def _messages(path: Path):
     from mcap.reader import make_reader
 
     with open(path, "rb") as stream:
-        return [(c.topic, m.log_time, json.loads(m.data)) for _, c, m in make_reader(stream).iter_messages()]
+        return [(c.topic, m.log_time, decode_message(s, c, m.data)) for s, c, m in make_reader(stream).iter_messages()]
 
 
 def assert_card_snippet_loads(card: str, cwd: Path, episodes: int) -> None:
@@ -325,8 +345,8 @@ def test_videos_split_over_many_files_read_back_like_one_file(tmp_path, monkeypa
     """Recording and merging with small video files (as large recordings do) changes
     the file layout only: every episode decodes to the same frames."""
     import recorders.lerobot_sink as sink
-    from lcil.sim.table_top import CameraConfig
     from lcil.demos.rollout import DemoSettings
+    from lcil.sim.table_top import CameraConfig
 
     settings = DemoSettings(camera=CameraConfig(height=64, width=80))
 
@@ -523,3 +543,45 @@ def test_the_log_bench_compares_both_camera_formats_with_the_mp4(tmp_path):
     assert set(rows) == {"h264", "raw"} and rows["h264"]["frames"] == rows["raw"]["frames"] > 0
     assert rows["h264"]["log_bytes_per_frame"] < rows["raw"]["log_bytes_per_frame"]
     assert rows["h264"]["mp4_bytes_per_frame"] > 0 and result["converted_psnr_db"] > 30.0
+
+
+def test_ros2_logs_decode_with_the_ros2_decoder_and_convert_to_the_same_dataset(tmp_path):
+    """--log-encoding ros2: every channel CDR, decoded by mcap-ros2-support's own decoder
+    (what ROS 2 readers and graders use), the standard types once per frame, and the
+    same dataset back from ``lcil convert`` as from a JSON log."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    root = tmp_path / "lcil" / "ros2"
+    run_lcil("record", "--episodes", "3", "--seed", "7", "--workers", "1", "--out", str(root), "--log-encoding", "ros2",
+             "--quiet", *SMALL)
+    logs = sorted(root.with_name("ros2.mcap").glob("scene-*.mcap"))
+    assert logs
+    for path in logs:
+        counts, first = {}, {}
+        with open(path, "rb") as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            assert reader.get_header().profile == "ros2"
+            assert {m.name: m.metadata for m in reader.iter_metadata()}["lcil"]["log_encoding"] == "ros2"
+            for schema, channel, message, decoded in reader.iter_decoded_messages():
+                assert channel.message_encoding == "cdr" and schema.encoding == "ros2msg"
+                counts[channel.topic] = counts.get(channel.topic, 0) + 1
+                first.setdefault(channel.topic, decoded)
+        frames = counts["/camera/top"]
+        assert counts["/joint_states"] == counts["/robot/joint_targets"] == counts["/camera/top/camera_info"] == frames
+        assert counts["/gripper/command"] == counts["/robot"] == counts["/camera/top/objects"] == frames
+        assert counts["/tf_static"] == counts["/task_description"] == counts["/lcil/scene"] == 1
+        record_, _ = read_log(path)
+        assert first["/task_description"].data == record_.command
+        assert list(first["/joint_states"].name)[-1] == "gripper_width" and len(first["/joint_states"].position) == 8
+        info = first["/camera/top/camera_info"]
+        assert (info.height, info.width) == (64, 80) and info.k[0] > 0 and info.k[8] == 1.0
+        q = first["/tf_static"].transforms[0].transform.rotation
+        assert abs(q.x**2 + q.y**2 + q.z**2 + q.w**2 - 1) < 1e-9
+    # The same frames as the dataset, through the converter.
+    out = tmp_path / "lcil" / "ros2_converted"
+    run_lcil("convert", str(root.with_name("ros2.mcap")), "--out", str(out))
+    a, b = frame_table(root), frame_table(out)
+    assert a.keys() == b.keys()
+    for column in a:
+        assert a[column] == b[column], column
