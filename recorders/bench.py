@@ -19,6 +19,7 @@ from pathlib import Path
 from lcil.demos.records import reason_kind
 from lcil.demos.rollout import DemoSettings, record_command
 from lcil.parallel.processes import imap_unordered
+from recorders.mcap_formats import DEFAULT_LOG_ENCODING
 from recorders.planning import partition, plan_scenes
 from recorders.record import RecordRequest, record
 
@@ -85,7 +86,11 @@ def _simulate_block(args) -> tuple[int, int]:
 
 
 def bench_record(
-    episodes: int = 100, workers: int = 2, settings: DemoSettings | None = None, json_out: str | None = None
+    episodes: int = 100,
+    workers: int = 2,
+    settings: DemoSettings | None = None,
+    json_out: str | None = None,
+    log_encoding: str = DEFAULT_LOG_ENCODING,
 ) -> RecordBenchmark:
     settings = settings or DemoSettings()
     plans = plan_scenes(BENCH_FIRST_SEED, episodes, settings)
@@ -109,6 +114,7 @@ def bench_record(
                 seed=BENCH_FIRST_SEED,
                 workers=workers,
                 settings=settings,
+                log_encoding=log_encoding,
                 progress=False,
             )
         )

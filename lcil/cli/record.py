@@ -65,7 +65,9 @@ def cmd_bench_logs(args) -> int:
 def cmd_bench_record(args) -> int:
     from recorders.bench import bench_record
 
-    result = bench_record(episodes=args.episodes, workers=args.workers, settings=demo_settings(args), json_out=args.json)
+    result = bench_record(
+        episodes=args.episodes, workers=args.workers, settings=demo_settings(args), json_out=args.json, log_encoding=args.log_encoding
+    )
     print(result.markdown())
     return 0
 
@@ -128,6 +130,7 @@ def register_bench(bench_sub) -> None:
     br.add_argument("--episodes", type=int, default=100)
     br.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     br.add_argument("--json", default=None, help="also write the result as JSON here")
+    br.add_argument("--log-encoding", default=DEFAULT_LOG_ENCODING, choices=LOG_ENCODINGS, help="the MCAP logs' messages")
     add_scene_options(br)
     br.set_defaults(func=cmd_bench_record)
 
