@@ -18,7 +18,9 @@ is one object):
      PDT DT? CD JJ? NNS | PRP PDT               "all three cups", "them all"
      JJ? NNS                                    "red cups" (a bare plural: all of them)
      PRP | NN-ALL RB-ELSE? | PDT                "it", "everything (else)", "all" (before "but")
-  X: IN-EXC+ (O | JJ (CC JJ)*)                  "except the blue ones", "but the red cup", "excluding red"
+  Q: WDT VBZ-BE JJ                              "that is green" (the object's colour)
+     and O: (DT|CD) NN IN-OF DT NN-COLOR        "a cup of each colour"
+  X: IN-EXC+ (O (CC O)* | JJ (CC JJ)*)         "except the blue ones", "but the red cup and the green one", "excluding red"
      WDT VBZ-BE RB-NOT+ JJ (CC JJ)*             "that are not red" (and O: "the non-red cups")
   V: VB RP?                                     "put", "pick up"
 
@@ -51,7 +53,8 @@ M: {<IN|TO><DT>?<JJ-MATCH><NN|NNS>}
    {<IN|TO><PRP\$><JJ-MATCH|NN-COLOR>?<NN|NNS>}
 B: {<IN-BY><PRP\$>?<NN-COLOR>}
 L: {<IN|TO><DT><JJ>?<NN|NNS>}
-O: {<PDT>?<DT>?<RB-NOT><JJ><NN|NNS>}
+O: {<DT|CD><NN|NNS><IN-OF><DT><NN-COLOR>}
+   {<PDT>?<DT>?<RB-NOT><JJ><NN|NNS>}
    {<PDT>?<DT>?<NN-REST>}
    {<PDT>?<DT><JJ-REST><JJ>?<NN|NNS>}
    {<NN-ALL><RB-ELSE>?}
@@ -70,7 +73,8 @@ O: {<PDT>?<DT>?<RB-NOT><JJ><NN|NNS>}
    {<PRP>}
    {<NN-ALL>}
    {<PDT>}<IN-EXC>
-X: {<IN-EXC>+<O>}
+Q: {<WDT><VBZ-BE><JJ>}
+X: {<IN-EXC>+<O>(<CC><O>)*}
    {<IN-EXC>+<JJ>(<CC><JJ>)*}
    {<WDT><VBZ-BE><RB-NOT>+<JJ>(<CC><JJ>)*}
 V: {<VB><RP>?}
@@ -204,7 +208,7 @@ def clauses(tagged: Tagged) -> list[Clause]:
     def take_object() -> Chunk:
         nonlocal pos
         obj = take("O")
-        while label(pos) == "X":
+        while label(pos) in ("X", "Q"):  # "except the blue ones", "that is green"
             obj.exclusions.append(items[pos])
             pos += 1
         return obj

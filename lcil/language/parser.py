@@ -114,6 +114,7 @@ class Phrase:
     exclude: tuple[Phrase, ...] = ()
     exact: bool = False
     other: bool = False  # "the other one": one more of the group the previous phrase named
+    per_color: bool = False  # "a cup of each colour": the count for every colour on the table
 
     @property
     def names_each_color(self) -> bool:
@@ -128,7 +129,13 @@ def _phrases(chunk: Chunk, default_type: str = "cup") -> list[Phrase]:
     red and two blue cups" = one red cup, then two blue ones.
     """
     tokens = chunk.tokens
-    exclude = tuple(p for x in chunk.exclusions for p in _phrases(_excluded(x), default_type))
+    exclude = tuple(p for x in chunk.exclusions if x.label == "X" for p in _excluded_phrases(x, default_type))
+    qualified = [x for x in chunk.exclusions if x.label == "Q"]  # "the cup that is green"
+    if qualified:
+        color = qualified[-1].tokens[-1][0]
+        if any(t == "JJ" for _, t in tokens) or tokens[-1][1] not in ("NN", "NNS"):
+            raise CommandSyntaxError(f"'{chunk.text} {qualified[-1].text}': name the colour once ('the {color} cup')")
+        tokens = [*tokens[:-1], (color, "JJ"), tokens[-1]]
     if any(t == "CC" for _, t in tokens):
         parts = _coordinated(tokens)
     else:
@@ -140,6 +147,23 @@ def _phrases(chunk: Chunk, default_type: str = "cup") -> list[Phrase]:
     if exclude and any(p.superlative or p.relation or p.pronoun for p in out):
         raise CommandSyntaxError(f"'{chunk.text}': 'except' follows a group such as 'all the cups' or 'every cup'")
     return out
+
+
+def _excluded_phrases(x: Chunk, default_type: str) -> list[Phrase]:
+    """The phrases an exclusion leaves out: "except the green cup and the red one" -> two."""
+    tokens = [tok for tok in x.tokens if tok[1] not in ("IN-EXC", "WDT", "VBZ-BE", "RB-NOT")]
+    if any(t == "CC" for _, t in tokens) and tokens[-1][1] != "JJ":
+        groups, current = [], []
+        for tok in tokens:
+            if tok[1] == "CC" and current and current[-1][1] in ("NN", "NNS"):
+                groups.append(current)
+                current = []
+            else:
+                current.append(tok)
+        groups.append(current)
+        if len(groups) > 1:
+            return [p for g in groups for p in _phrases(Chunk("O", g), default_type)]
+    return _phrases(_excluded(x), default_type)
 
 
 def _excluded(x: Chunk) -> Chunk:
@@ -182,6 +206,9 @@ def _phrase(chunk: Chunk, default_type: str = "cup") -> Phrase:
             raise CommandSyntaxError(f"'{tokens[0][0]}' is not a pronoun a command can use; say 'it'")
         return Phrase(None, pronoun=tokens[0][0], text=chunk.text)
     tags = [t for _, t in tokens]
+    if len(tokens) == 5 and tags[2] == "IN-OF" and tags[4] == "NN-COLOR":  # "a cup of each colour"
+        one = _phrase(Chunk("O", tokens[:2]), default_type)
+        return Phrase(**{**one.__dict__, "text": chunk.text, "per_color": True})
     if len(tokens) > 2 and tags[1] == "IN-PART":
         return _part_of(chunk, tokens, default_type)
     if tags == ["PRP", "PDT"]:  # "them all"
@@ -369,7 +396,7 @@ def _expand(parts: list[Clause], scene: list[SceneObject]) -> list[SubTaskSpec]:
         if part.verb is None and part.location is None and where is not None:
             part = Clause(None, part.objects, where, part.by_color)  # "... into the bin, then the red cup"
         where = part.location or where
-        phrases = [_after(p, previous) for o in part.objects for p in _phrases(o)]
+        phrases = [q for o in part.objects for p in _phrases(o) for q in resolver.each_color(_after(p, previous))]
         previous = phrases[-1]
         first = phrases[0]
         if first.pronoun and len(phrases) > 1:
@@ -484,6 +511,16 @@ class _Resolver:
         return sorted(indices, key=key)
 
     nearest_home_first = _nearest_home_first
+
+    def each_color(self, phrase: Phrase) -> list[Phrase]:
+        """ "a cup of each colour": one phrase per colour on the table, nearest colour first."""
+        if not phrase.per_color:
+            return [phrase]
+        order = self._nearest_home_first(self._matching(Phrase(phrase.type), self.on_table))
+        colors = list(dict.fromkeys(self.scene[i].color for i in order))
+        if not colors:
+            raise UnsatisfiableError(f"'{phrase.text}': the scene has no {phrase.type}s left")
+        return [Phrase(phrase.type, c, phrase.count, text=phrase.text) for c in colors]
 
     def cups(self, phrase: Phrase, remove: bool = True) -> list[int]:
         """The cups a phrase asks for, in the order they will be picked."""

@@ -244,7 +244,7 @@ def correct(tagged: list[tuple[str, str]]) -> list[tuple[str, str]]:
 def _excluded_colours(words: list[str], tags: list[str]) -> None:
     """ "every cup except red (and blue)": colours after "except" with no noun are adjectives."""
     for i in range(len(words) - 1):
-        if tags[i] not in ("IN-EXC", "RB-NOT") or words[i + 1] not in V.COLORS:
+        if tags[i] not in ("IN-EXC", "RB-NOT", "VBZ-BE") or words[i + 1] not in V.COLORS:
             continue
         k = i + 1
         while k < len(words) and (words[k] in V.COLORS or (words[k] == "and" and k + 1 < len(words) and words[k + 1] in V.COLORS)):

@@ -86,6 +86,7 @@ FRAME_PHRASES = (
     ("i", "need", "you", "to"), ("thanks", "a", "lot"), ("thank", "you", "very", "much"),
     ("thank", "you", "so", "much"), ("thanks", "so", "much"), ("for", "me"), ("as", "well"),
     ("after", "that"), ("if", "you", "can"), ("would", "you", "mind"), ("do", "you", "mind"),
+    ("help", "me"), ("if", "there", "is", "one"), ("if", "possible"),
 )
 DATIVES = ("me",)  # "grab me the blue mug": after a verb, a frame word
 MODALS = ("can", "could", "would", "will")

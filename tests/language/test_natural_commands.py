@@ -329,3 +329,23 @@ def test_gerunds_sort_synonyms_bare_exclusions_the_other_one_and_leave(command, 
             parse(command, SCENE)
         return
     assert steps(command) == expected
+
+
+@pytest.mark.parametrize(
+    "command, expected",
+    [
+        ("can you help me put the red cup in the green bin", RED_TO_GREEN),
+        ("put the red cup in the green bin, if there is one", RED_TO_GREEN),
+        ("put the cup that is red in the green bin", RED_TO_GREEN),
+        ("put all the cups that are blue in the green bin", [("pi", "blue", 1), ("pl", "green", 3), ("pi", "blue", 2), ("pl", "green", 3)]),
+        ("put everything except the green cup and the red one in the yellow bin", [("pi", "blue", 1), ("pl", "yellow", 4), ("pi", "blue", 2), ("pl", "yellow", 4)]),
+        ("put a cup of each colour in the yellow bin", [("pi", "green", 5), ("pl", "yellow", 4), ("pi", "blue", 1), ("pl", "yellow", 4), ("pi", "red", 0), ("pl", "yellow", 4)]),
+    ],
+)
+def test_help_me_relative_colours_coordinated_exclusions_and_one_of_each_colour(command, expected):
+    assert steps(command) == expected
+
+
+def test_a_relative_colour_that_contradicts_the_phrase_is_refused():
+    with pytest.raises(CommandSyntaxError, match="name the colour once"):
+        parse("put the red cup that is blue in the green bin", SCENE)
