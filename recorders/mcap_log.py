@@ -42,7 +42,7 @@ from lcil.scene.objects import SceneSpec, decode_class
 from lcil.scene.robot import ROBOT_TYPE
 from lcil.sim.camera import top_camera
 from recorders import mcap_ros2
-from recorders.mcap_formats import DEFAULT_LOG_ENCODING, LOG_ENCODINGS, LogFormat  # noqa: F401 (re-exported)
+from recorders.mcap_formats import DEFAULT_LOG_ENCODING, LOG_ENCODINGS
 from recorders.mcap_schemas import SCHEMAS
 from recorders.mcap_video import VideoLogError, decode_h264, encode_h264, log_image_format
 

@@ -112,6 +112,7 @@ def _uses(name: str, seen: list[str]) -> list[str]:
     return seen
 
 
+@functools.cache
 def msgdef(ros_type: str) -> str:
     """The ros2msg schema text: the type's fields, then each type it uses after a separator."""
     name = _short(ros_type)
@@ -143,29 +144,20 @@ def _plain(value):
     return value
 
 
-def _ros_times(value):
-    """JSON times are {sec, nsec} (Foxglove's JSON form); ROS 2's are {sec, nanosec}."""
+def _times(value, old: str, new: str):
+    """Rename the nanosecond field of every time inside ``value``: JSON times are
+    {sec, nsec} (Foxglove's JSON form), ROS 2's {sec, nanosec}."""
     if isinstance(value, dict):
-        if set(value) == {"sec", "nsec"}:
-            return {"sec": value["sec"], "nanosec": value["nsec"]}
-        return {k: _ros_times(v) for k, v in value.items()}
+        if set(value) == {"sec", old}:
+            return {"sec": value["sec"], new: value[old]}
+        return {k: _times(v, old, new) for k, v in value.items()}
     if isinstance(value, list):
-        return [_ros_times(v) for v in value]
-    return value
-
-
-def _json_times(value):
-    if isinstance(value, dict):
-        if set(value) == {"sec", "nanosec"}:
-            return {"sec": value["sec"], "nsec": value["nanosec"]}
-        return {k: _json_times(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_json_times(v) for v in value]
+        return [_times(v, old, new) for v in value]
     return value
 
 
 def _to_ros(schema: str, message: dict) -> dict:
-    m = _ros_times(message)
+    m = _times(message, "nsec", "nanosec")
     if schema == "lcil.Scene":
         scene = dict(m["scene"])
         scene["seed"] = -1 if scene.get("seed") is None else int(scene["seed"])
@@ -179,7 +171,7 @@ def _to_ros(schema: str, message: dict) -> dict:
 
 
 def _from_ros(ros_type: str, m: dict) -> dict:
-    m = _json_times(m)
+    m = _times(m, "nanosec", "nsec")
     if ros_type == TYPES["lcil.Scene"]:
         scene = dict(m["scene"])
         scene["seed"] = None if scene["seed"] < 0 else scene["seed"]

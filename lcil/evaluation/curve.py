@@ -12,6 +12,7 @@ import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from lcil.evaluation.report import save_figure
 from lcil.evaluation.run import DEFAULT_SCENES, evaluate
 from lcil.training.recipe import Recipe, TrainError, episodes_in, train
 
@@ -110,11 +111,7 @@ def plot(points: list[CurvePoint], path: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def as_dict(points: list[CurvePoint]) -> list[dict]:

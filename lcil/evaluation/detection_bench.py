@@ -15,6 +15,7 @@ import numpy as np
 
 from lcil.demos.rollout import DemoSettings, perform, plan_scene, record_command
 from lcil.evaluation.metrics import strict_json
+from lcil.evaluation.report import save_figure
 from lcil.perception.detector import ColorDetector, Detection
 from lcil.perception.scoring import DetectionScore, table_rows
 from lcil.scene.objects import COLOR_NAMES, OBJECT_TYPES
@@ -78,11 +79,7 @@ def plot_confusion(score: DetectionScore, path: Path, title: str) -> Path:
     ax.set_ylabel("true")
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def benchmark(scenes: int, out: Path, first_seed: int = 0) -> dict:

@@ -22,6 +22,17 @@ ROWS = [
 ]
 
 
+def save_figure(fig, path: Path) -> Path:
+    """Write a matplotlib figure (making its folder) and free it."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def _cell(x) -> str:
     return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.3f}"
 
@@ -155,8 +166,7 @@ def write_plots(outcomes, metrics: dict, out: Path) -> None:
     ax.set_ylabel("success / accuracy")
     ax.set_title("Per-module performance (overall; lcil's task completion judges places strictly)", fontsize=9)
     ax.legend(fontsize=8)
-    fig.savefig(out / "modules.png")
-    plt.close(fig)
+    save_figure(fig, out / "modules.png")
 
     # Attention: pick vs place (thesis figure 4-8) and generic vs specific commands (4-9).
     groups = {"pick": [], "place": [], "generic": [], "specific": []}
@@ -180,8 +190,7 @@ def write_plots(outcomes, metrics: dict, out: Path) -> None:
     else:
         _no_attention(ax)
     ax.set_title("Attention by sub-task and by command specificity", fontsize=9)
-    fig.savefig(out / "attention.png")
-    plt.close(fig)
+    save_figure(fig, out / "attention.png")
 
     # Slot-level attention confusion (target / other slot vs marked / not marked), per sub-task kind.
     fig, axes = plt.subplots(1, 2, figsize=(6.4, 3.0), dpi=120, layout="constrained")
@@ -201,8 +210,7 @@ def write_plots(outcomes, metrics: dict, out: Path) -> None:
         ax.set_xticks([0, 1], ["attended", "not attended"], fontsize=8)
         ax.set_yticks([0, 1], ["target", "other"], fontsize=8)
     fig.suptitle(f"Attention confusion over the detected objects' slots (threshold {ATTENTION_THRESHOLD})", fontsize=9)
-    fig.savefig(out / "attention_confusion.png")
-    plt.close(fig)
+    save_figure(fig, out / "attention_confusion.png")
 
 
 def _no_attention(ax) -> None:

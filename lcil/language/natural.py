@@ -122,6 +122,11 @@ def _choice(rng: np.random.Generator, options):
     return options[int(rng.integers(len(options)))]
 
 
+def _distinct(rng: np.random.Generator, options, k: int) -> list[str]:
+    """k different colours of ``options``, in random order."""
+    return [str(c) for c in rng.permutation(list(options))[:k]]
+
+
 def _bin_np(color: str | None, rng, preps=("in", "into", "inside")) -> str:
     noun = _choice(rng, ("bin", "bin", "box", "basket", "container"))
     return f"{_choice(rng, preps)} the {color + ' ' if color else ''}{noun}"
@@ -222,7 +227,7 @@ def _coordinated(s: _Scene, rng):
     if len(counts) < 2:
         return None
     k = 3 if len(counts) >= 3 and rng.random() < 0.3 else 2
-    colors = [str(c) for c in rng.permutation(list(counts))[:k]]
+    colors = _distinct(rng, counts, k)
     b = s.bin_word(rng)
     names = ", ".join(colors[:-1]) + f" and {colors[-1]}" if k == 3 and rng.random() < 0.5 else " and ".join(colors)
     if rng.random() < 0.5:  # by property: all of each colour
@@ -246,8 +251,8 @@ def _destinations(s: _Scene, rng):
     if len(bins) < 2 or len(counts) < 2:
         return None
     k = 3 if len(bins) >= 3 and len(counts) >= 3 and rng.random() < 0.3 else 2
-    colors = [str(c) for c in rng.permutation(list(counts))[:k]]
-    targets = [str(c) for c in rng.permutation(bins)[:k]]
+    colors = _distinct(rng, counts, k)
+    targets = _distinct(rng, bins, k)
     parts, phrases, counted = [], [], False
     for c, b in zip(colors, targets, strict=True):
         if rng.random() < 0.5:
@@ -300,7 +305,7 @@ def _exclusion(s: _Scene, rng):
     if len(counts) < 2:
         return None
     k = 2 if len(counts) >= 3 and rng.random() < 0.3 else 1
-    left_out = [str(c) for c in rng.permutation(list(counts))[:k]]
+    left_out = _distinct(rng, counts, k)
     plural = k > 1 or counts[left_out[0]] > 1
     names = " and ".join(left_out)
     one = "ones" if plural else "one"

@@ -503,20 +503,18 @@ class _Resolver:
 
         return [i for i in pool if fits(i, phrase) and not any(fits(i, ex) for ex in phrase.exclude)]
 
-    def _nearest_home_first(self, indices: list[int]) -> list[int]:
+    def nearest_home_first(self, indices: list[int]) -> list[int]:
         def key(i):
             xy = self.scene[i].xy
             return (math.hypot(xy[0] - HOME_XY[0], xy[1] - HOME_XY[1]) if xy else 0.0, i)
 
         return sorted(indices, key=key)
 
-    nearest_home_first = _nearest_home_first
-
     def each_color(self, phrase: Phrase) -> list[Phrase]:
         """ "a cup of each colour": one phrase per colour on the table, nearest colour first."""
         if not phrase.per_color:
             return [phrase]
-        order = self._nearest_home_first(self._matching(Phrase(phrase.type), self.on_table))
+        order = self.nearest_home_first(self._matching(Phrase(phrase.type), self.on_table))
         colors = list(dict.fromkeys(self.scene[i].color for i in order))
         if not colors:
             raise UnsatisfiableError(f"'{phrase.text}': the scene has no {phrase.type}s left")
@@ -524,7 +522,7 @@ class _Resolver:
 
     def cups(self, phrase: Phrase, remove: bool = True) -> list[int]:
         """The cups a phrase asks for, in the order they will be picked."""
-        candidates = self._nearest_home_first(self._matching(phrase, self.on_table))
+        candidates = self.nearest_home_first(self._matching(phrase, self.on_table))
         described = phrase.text
         if phrase.superlative or phrase.relation:
             candidates = [self._select(phrase, candidates)]

@@ -20,9 +20,9 @@ VERBS = tuple(dict.fromkeys(PICK_VERBS + PUT_VERBS + PLACE_VERBS + ("sort", "gro
 
 
 def _gerund(verb: str) -> str:
-    if verb.endswith("e") and verb not in ("see",):
+    if verb.endswith("e"):
         return verb[:-1] + "ing"
-    if verb in ("put", "set", "drop", "get", "stop"):
+    if verb in ("put", "set", "drop", "get"):
         return verb + verb[-1] + "ing"
     if verb == "transfer":
         return "transferring"
