@@ -9,7 +9,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 
 from lcil.scene import robot
-from recorders.lerobot_sink import FEATURE_DOCS
+from recorders.lerobot_sink import COMMAND_FORM, FEATURE_DOCS, episode_form
 
 _STANDARD_DOCS = {
     "timestamp": "Seconds since the start of the episode.",
@@ -35,20 +35,23 @@ def _episode_summary(root: Path) -> tuple[Counter, Counter, Counter]:
     A dataset a LeRobot tool rewrote may lack some of them; what is missing is not counted.
     """
     commands, kinds, actions = Counter(), Counter(), Counter()
-    wanted = ["episode_index", "lcil.command", "lcil.canonical_task", "lcil.scene_seed"]
+    wanted = ["episode_index", "lcil.command", "lcil.canonical_task", "lcil.scene_seed", "lcil.subtask_index"]
     for path in sorted((root / "data").glob("chunk-*/file-*.parquet")):
         have = [c for c in wanted if c in pq.read_schema(path).names]
         t = pq.read_table(path, columns=have)
         cols = {c: t.column(c).to_pylist() for c in have}
-        seen = set()
+        seen, seen_subtasks = set(), set()
+        subtask = cols.get("lcil.subtask_index")
         for i, ep in enumerate(cols.get("episode_index", [])):
+            key = (ep, subtask[i] if subtask else None)  # a command episode holds several sub-tasks
+            if key not in seen_subtasks and "lcil.canonical_task" in cols:
+                seen_subtasks.add(key)
+                actions[cols["lcil.canonical_task"][i].split()[0]] += 1
             if ep in seen:
                 continue
             seen.add(ep)
             if "lcil.command" in cols and "lcil.scene_seed" in cols:
                 commands[(cols["lcil.scene_seed"][i], cols["lcil.command"][i])] += 1
-            if "lcil.canonical_task" in cols:
-                actions[cols["lcil.canonical_task"][i].split()[0]] += 1
     for (_, cmd) in commands:
         kinds["sorting" if cmd.startswith("put all") else "kitting"] += 1
     return commands, kinds, actions
@@ -74,6 +77,22 @@ def write_card(root: Path, repo_id: str, context: dict) -> Path:
     root = Path(root)
     info = json.loads((root / "meta" / "info.json").read_text())
     commands, kinds, actions = _episode_summary(root)
+    command_form = episode_form(info["features"]) == COMMAND_FORM
+    if command_form:
+        unit = ("**each episode is one whole command**, its frames' `task` is the command, and LeRobot's "
+                "`language_persistent` column holds the plan and each sub-task's exact start (see Annotations)")
+        contents = (f"- episodes (commands): {info['total_episodes']}, holding {sum(actions.values())} sub-tasks "
+                    f"({actions.get('pick', 0)} pick, {actions.get('place', 0)} place)")
+        whole = ("Every episode is a whole command whose sub-tasks all succeeded; a command with a failed sub-task "
+                 "is never saved. Within an episode, `lcil.subtask_index` counts the sub-tasks and the other `lcil.*` "
+                 "labels (target, phase, start state) belong to the active sub-task.")
+    else:
+        unit = "**each episode is one sub-task**, and its frames' `task` is the sub-task instruction"
+        contents = (f"- episodes (sub-tasks): {info['total_episodes']} ({actions.get('pick', 0)} pick, "
+                    f"{actions.get('place', 0)} place)")
+        whole = ("A whole command is the run of episodes with the same `lcil.scene_seed`, ordered by "
+                 "`lcil.subtask_index`; a command shorter than its `lcil.subtask_count` was cut (at the requested "
+                 "episode count) or stopped at a failed sub-task, which is never saved.")
 
     lines = [
         "---",
@@ -99,13 +118,12 @@ def write_card(root: Path, repo_id: str, context: dict) -> Path:
         "Scripted pick-and-place demonstrations in a simulated table-top scene (MuJoCo / dm_control): a "
         "Franka Emika Panda with the Panda hand moves coloured cups into coloured bins. Each scene gets one "
         "sorting or kitting command (\"put all the red cups in the blue bin\", \"put two cups in the green "
-        "bin\"), expanded into pick and place sub-tasks; **each episode is one sub-task**, and its frames' "
-        "`task` is the sub-task instruction. Recorded with lcil (`lcil record`). " + _logs_line(context, root),
+        "bin\"), expanded into pick and place sub-tasks; " + unit + ". Recorded with lcil (`lcil record"
+        + (" --episode command" if command_form else "") + "`). " + _logs_line(context, root),
         "",
         "## Contents",
         "",
-        f"- episodes (sub-tasks): {info['total_episodes']} ({actions.get('pick', 0)} pick, "
-        f"{actions.get('place', 0)} place)",
+        contents,
         f"- frames: {info['total_frames']} at {info['fps']} fps",
         f"- commands (scenes): {len(commands)} ({kinds.get('sorting', 0)} sorting, {kinds.get('kitting', 0)} kitting)",
         f"- robot: `{info.get('robot_type')}`; LeRobot format {info.get('codebase_version')}",
@@ -117,9 +135,7 @@ def write_card(root: Path, repo_id: str, context: dict) -> Path:
         f'ds = LeRobotDataset("{repo_id}", root="{context.get("root_hint", root)}")',
         "```",
         "",
-        "A whole command is the run of episodes with the same `lcil.scene_seed`, ordered by "
-        "`lcil.subtask_index`; a command shorter than its `lcil.subtask_count` was cut (at the requested "
-        "episode count) or stopped at a failed sub-task, which is never saved.",
+        whole,
         "",
         *_robot_section(context),
         "## Features",
@@ -131,13 +147,18 @@ def write_card(root: Path, repo_id: str, context: dict) -> Path:
         doc = FEATURE_DOCS.get(key) or _STANDARD_DOCS.get(key, "")
         if key == "task_index":
             doc = _STANDARD_DOCS[key]
+        if key == "episode_index" and command_form:
+            doc = "Episode number: one whole command per episode."
         lines.append(f"| `{key}` | {ft['dtype']} | {tuple(ft['shape'])} | {doc} |")
     lines += [
-        "| `task` | string | (1,) | The sub-task instruction (from `meta/tasks.parquet`). |",
+        "| `task` | string | (1,) | The " + ("command" if command_form else "sub-task instruction")
+        + " (from `meta/tasks.parquet`). |",
         "",
         "Joint and gripper names are in `meta/info.json` (`names`). Units: radians, metres, seconds.",
         "",
     ]
+    if command_form:
+        lines += _annotations_section(root)
     lines += [
         "## Dataset structure",
         "",
@@ -178,6 +199,36 @@ def write_card(root: Path, repo_id: str, context: dict) -> Path:
     path = root / "README.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def _annotations_section(root: Path) -> list[str]:
+    """How to read the language rows, with the first episode's as the example."""
+    from recorders.annotations import persistent_rows
+
+    first = next(iter(persistent_rows(root).values()), [])
+    return [
+        "## Annotations",
+        "",
+        "`language_persistent` (LeRobot's schema, `lerobot.datasets.language`) holds the same rows on every frame "
+        "of an episode: `task_aug` (role user, t = 0: the command and other wordings of it, each expanding to the "
+        "same sub-tasks), `plan` (t = 0: the numbered sub-tasks) and one `subtask` row per sub-task at the "
+        "timestamp of its first frame, known exactly from the expert rather than guessed. `language_events` is "
+        "empty. The per-frame `lcil.subtask` and `lcil.subtask_start` repeat the active sub-task row, for "
+        "training code that cannot see the language columns (LeRobot's collate function drops them).",
+        "",
+        "```python",
+        "from lerobot.datasets.language_render import active_at",
+        "frame = ds[i]",
+        'active_at(float(frame["timestamp"]), persistent=frame["language_persistent"], style="subtask")["content"]',
+        "```",
+        "",
+        "The first episode's rows:",
+        "",
+        "```json",
+        json.dumps(first, indent=1),
+        "```",
+        "",
+    ]
 
 
 def _logs_line(context: dict, root: Path) -> str:

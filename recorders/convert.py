@@ -23,8 +23,11 @@ def _image_size(record, settings: dict) -> tuple[int, int]:
     return int(cam.get("height", 240)), int(cam.get("width", 320))
 
 
-def convert_logs(paths: list[Path], shard_root: Path, vcodec: str | None = None, repo_id: str = "lcil/shard") -> int:
-    """Write the successful episodes of ``paths`` (in seed order) to a new dataset."""
+def convert_logs(
+    paths: list[Path], shard_root: Path, vcodec: str | None = None, repo_id: str = "lcil/shard", form: str = "subtask"
+) -> int:
+    """Write the successful episodes of ``paths`` (in seed order) to a new dataset of
+    episodes of ``form`` (sub-tasks, or whole commands with their annotations)."""
     from recorders.lerobot_sink import LeRobotSink
 
     records = []
@@ -48,19 +51,26 @@ def convert_logs(paths: list[Path], shard_root: Path, vcodec: str | None = None,
     if shard_root.exists():
         shutil.rmtree(shard_root)
     shard_root.parent.mkdir(parents=True, exist_ok=True)
-    sink = LeRobotSink(shard_root, repo_id, first.fps, size[0], size[1], vcodec)
+    sink = LeRobotSink(shard_root, repo_id, first.fps, size[0], size[1], vcodec, form)
     for _, record, _ in records:
         sink.add(record)
     sink.finalize()
     return sink.episodes
 
 
-def convert(logs: list[Path], out: Path, repo_id: str | None = None, vcodec: str | None = None) -> int:
+def convert(
+    logs: list[Path], out: Path, repo_id: str | None = None, vcodec: str | None = None, form: str | None = None
+) -> int:
     """Convert logs (files or folders of ``*.mcap``) into the dataset at ``out``.
 
-    An existing dataset is extended; a seed it already holds is an error.
+    An existing dataset is extended, in its episode form; a seed it already holds is
+    an error. ``form`` None: the existing dataset's, else sub-task episodes.
     """
-    from recorders.merge import check_compatible, dataset_seeds, merge_and_swap
+    from recorders.lerobot_sink import DEFAULT_EPISODE_FORM, EPISODE_FORMS
+    from recorders.merge import check_compatible, check_form, dataset_seeds, merge_and_swap
+
+    if form is not None and form not in EPISODE_FORMS:
+        raise RecordError(f"--episode must be one of {', '.join(EPISODE_FORMS)}; got {form!r}")
 
     paths: list[Path] = []
     for item in logs:
@@ -86,8 +96,9 @@ def convert(logs: list[Path], out: Path, repo_id: str | None = None, vcodec: str
     repo_id = repo_id or f"{layout.root.parent.name or 'lcil'}/{layout.root.name}"
     with layout.lock():
         layout.recover_swap()
+        form = check_form(layout.info(), form, layout.root) if layout.is_dataset() else form or DEFAULT_EPISODE_FORM
         shard = layout.shard("converted")
-        episodes = convert_logs(paths, shard, vcodec=vcodec)
+        episodes = convert_logs(paths, shard, vcodec=vcodec, form=form)
         if layout.is_dataset():
             check_compatible(layout.info(), json.loads((shard / "meta" / "info.json").read_text()), "the logs")
             present = set(dataset_seeds(layout.root))
@@ -107,6 +118,7 @@ def convert(logs: list[Path], out: Path, repo_id: str | None = None, vcodec: str
             "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
             "argv": "lcil convert",
             "episodes": episodes,
+            "episode_form": form,
             # The logs' recording settings (the card names their visual model).
             "settings": settings[0] if all(x == settings[0] for x in settings) else {
                 "visual": ", ".join(sorted({x.get("visual", "unknown") for x in settings}))

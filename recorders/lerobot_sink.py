@@ -1,11 +1,19 @@
-"""Write sub-task episodes into a LeRobot v3.0 dataset, and describe its features.
+"""Write expert demonstrations into a LeRobot v3.0 dataset, and describe its features.
 
-One sub-task is one LeRobot episode. Per-frame ``task`` is the sub-task
-instruction; the ``lcil.*`` columns keep what a whole command needs to be
-reassembled (scene seed, sub-task index and count, the command text) and the
-labels the lcil policy trains on (target slot, phase targets). They sit outside
-``observation.*`` / ``action`` on purpose: stock policies (ACT, Diffusion)
-treat every ``observation.*`` key as an input, and these are labels.
+Two episode forms (``EPISODE_FORMS``):
+
+- ``subtask``: one sub-task is one LeRobot episode; per-frame ``task`` is the
+  sub-task instruction.
+- ``command``: one whole command is one LeRobot episode; ``task`` is the command,
+  the active sub-task's text and start time are per-frame columns
+  (``lcil.subtask``, ``lcil.subtask_start``), and LeRobot's ``language_persistent``
+  column holds the plan and each sub-task's exact start (:mod:`recorders.annotations`).
+
+In both, the ``lcil.*`` columns keep what a whole command needs to be reassembled
+(scene seed, sub-task index and count, the command text) and the labels the lcil
+policy trains on (target slot, phase targets), per sub-task. They sit outside
+``observation.*`` / ``action`` on purpose: stock policies (ACT, Diffusion) treat
+every ``observation.*`` key as an input, and these are labels.
 """
 
 from __future__ import annotations
@@ -27,6 +35,14 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1: errors only, not its banner per episode
 
 IMAGE_KEY = "observation.images.top"
+
+SUBTASK_FORM, COMMAND_FORM = "subtask", "command"
+EPISODE_FORMS = (SUBTASK_FORM, COMMAND_FORM)
+DEFAULT_EPISODE_FORM = SUBTASK_FORM
+# Columns only command episodes have (a sub-task episode is one sub-task: its `task`
+# and its first frame say the same).
+SUBTASK_TEXT = "lcil.subtask"
+SUBTASK_START = "lcil.subtask_start"
 
 # What each column means, for the dataset card. Keys in dataset order.
 FEATURE_DOCS = {
@@ -53,6 +69,14 @@ FEATURE_DOCS = {
     "lcil.subtask_count": "Number of sub-tasks the command expands to.",
     "lcil.command": "The high-level command the sub-task belongs to.",
     "lcil.canonical_task": "Canonical wording of the sub-task instruction (the `task` may be a paraphrase).",
+    SUBTASK_TEXT: "Command episodes: the active sub-task's instruction (what `task` is in a sub-task episode).",
+    SUBTASK_START: "Command episodes: timestamp (s) of the active sub-task's first frame, as in its `subtask` annotation.",
+    "language_persistent": (
+        "Command episodes: LeRobot's language rows (lerobot.datasets.language), the same list on every frame: "
+        "`task_aug` (the command and other wordings of it, same sub-tasks) and `plan` at t = 0, one `subtask` "
+        "row per sub-task at its first frame's timestamp."
+    ),
+    "language_events": "Command episodes: LeRobot's per-frame language events; empty (no interjections or speech).",
 }
 
 
@@ -73,9 +97,11 @@ ACTION_INFO = _robot_values(
 )
 
 
-def dataset_features(height: int, width: int) -> dict[str, dict]:
-    """LeRobot feature spec for images of ``height`` x ``width``."""
-    return {
+def dataset_features(height: int, width: int, form: str = DEFAULT_EPISODE_FORM) -> dict[str, dict]:
+    """LeRobot feature spec for images of ``height`` x ``width`` and episodes of ``form``
+    (the language columns are added after recording, by :mod:`recorders.annotations`)."""
+    check_form(form)
+    features = {
         "observation.state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES, "info": STATE_INFO},
         "action": {"dtype": "float32", "shape": (8,), "names": ACTION_NAMES, "info": ACTION_INFO},
         IMAGE_KEY: {"dtype": "video", "shape": (height, width, 3), "names": ["height", "width", "channels"]},
@@ -95,6 +121,31 @@ def dataset_features(height: int, width: int) -> dict[str, dict]:
         "lcil.command": {"dtype": "string", "shape": (1,), "names": None},
         "lcil.canonical_task": {"dtype": "string", "shape": (1,), "names": None},
     }
+    if form == COMMAND_FORM:
+        features[SUBTASK_TEXT] = {"dtype": "string", "shape": (1,), "names": None}
+        features[SUBTASK_START] = {"dtype": "float32", "shape": (1,), "names": None}
+    return features
+
+
+def recorded_features(height: int, width: int, form: str) -> dict[str, dict]:
+    """The features a finished dataset of ``form`` declares (command episodes: with LeRobot's
+    two language columns)."""
+    features = dataset_features(height, width, form)
+    if form == COMMAND_FORM:
+        from lerobot.datasets.language import language_feature_info
+
+        features.update(language_feature_info())
+    return features
+
+
+def check_form(form: str) -> None:
+    if form not in EPISODE_FORMS:
+        raise ValueError(f"episode form must be one of {', '.join(EPISODE_FORMS)}; got {form!r}")
+
+
+def episode_form(features: dict) -> str:
+    """The episode form of a dataset, from its features."""
+    return COMMAND_FORM if SUBTASK_START in features else SUBTASK_FORM
 
 
 def comparable_features(features: dict[str, dict]) -> dict[str, tuple]:
@@ -135,6 +186,19 @@ def episode_frames(episode: EpisodeRecord, record: CommandRecord):
             "lcil.canonical_task": episode.canonical_task,
             "task": episode.task,
         }
+
+
+def command_frames(record: CommandRecord):
+    """A whole command's frames (all its sub-tasks, in order) as one episode's frame dicts."""
+    from recorders.annotations import subtask_spans
+
+    for episode, (start, _, text) in zip(record.episodes, subtask_spans(record), strict=True):
+        start_s = np.array([start / record.fps], dtype=np.float32)
+        for frame in episode_frames(episode, record):
+            frame["task"] = record.command
+            frame[SUBTASK_TEXT] = text
+            frame[SUBTASK_START] = start_s
+            yield frame
 
 
 # H.264 rather than LeRobot's default AV1: on 240x320 frames here SVT-AV1 (preset 12,
@@ -207,7 +271,7 @@ class _DroppedFrames(logging.Handler):
 
 
 @contextmanager
-def _fail_on_dropped_frames(seed: int, subtask: int):
+def _fail_on_dropped_frames(seed: int, what: str):
     """A video with frames missing is corrupt; LeRobot only logs a warning."""
     handler = _DroppedFrames()
     log = logging.getLogger("lerobot.datasets.video_utils")
@@ -217,7 +281,7 @@ def _fail_on_dropped_frames(seed: int, subtask: int):
     finally:
         log.removeHandler(handler)
     if handler.messages:
-        raise RuntimeError(f"the video encoder dropped frames of scene {seed} sub-task {subtask}: {handler.messages[0]}")
+        raise RuntimeError(f"the video encoder dropped frames of scene {seed} {what}: {handler.messages[0]}")
 
 
 def quiet_video_logs() -> None:
@@ -230,7 +294,10 @@ def quiet_video_logs() -> None:
 class LeRobotSink:
     """A LeRobot dataset being written: create, add successful episodes, finalize."""
 
-    def __init__(self, root: Path, repo_id: str, fps: int, height: int, width: int, vcodec: str | None = None):
+    def __init__(
+        self, root: Path, repo_id: str, fps: int, height: int, width: int, vcodec: str | None = None,
+        form: str = DEFAULT_EPISODE_FORM,
+    ):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
         _skip_embedding_without_images()
@@ -239,7 +306,7 @@ class LeRobotSink:
         self.dataset = LeRobotDataset.create(
             repo_id=repo_id,
             fps=fps,
-            features=dataset_features(height, width),
+            features=dataset_features(height, width, form),
             root=self.root,
             robot_type=ROBOT_TYPE,
             use_videos=True,
@@ -256,15 +323,22 @@ class LeRobotSink:
             video_backend="pyav",
             video_files_size_in_mb=VIDEO_FILE_MB,
         )
+        self.form = form
         self.episodes = 0
+        self._commands: dict[int, CommandRecord] = {}  # episode index -> its command (command form)
 
     def add(self, record: CommandRecord) -> int:
-        """Append the record's successful episodes; returns how many."""
+        """Append the record's successful episodes; returns how many.
+
+        Command form: the whole command as one episode, only where every sub-task
+        succeeded (a command cut short is no demonstration of it)."""
+        if self.form == COMMAND_FORM:
+            return self._add_command(record)
         added = 0
         for episode in record.successful():
             if episode.length > ENCODER_QUEUE_FRAMES:
                 raise RuntimeError(f"episode of {episode.length} frames exceeds the encoder queue ({ENCODER_QUEUE_FRAMES})")
-            with _fail_on_dropped_frames(record.seed, episode.subtask_index):
+            with _fail_on_dropped_frames(record.seed, f"sub-task {episode.subtask_index}"):
                 for frame in episode_frames(episode, record):
                     self.dataset.add_frame(frame)
                 self.dataset.save_episode()
@@ -272,5 +346,30 @@ class LeRobotSink:
         self.episodes += added
         return added
 
+    def _add_command(self, record: CommandRecord) -> int:
+        if not record.complete():
+            return 0
+        frames = sum(e.length for e in record.episodes)
+        if frames > ENCODER_QUEUE_FRAMES:
+            raise RuntimeError(f"command of {frames} frames exceeds the encoder queue ({ENCODER_QUEUE_FRAMES})")
+        with _fail_on_dropped_frames(record.seed, "command episode"):
+            for frame in command_frames(record):
+                self.dataset.add_frame(frame)
+            self.dataset.save_episode()
+        self._commands[self.episodes] = _without_pixels(record)
+        self.episodes += 1
+        return 1
+
     def finalize(self) -> None:
         self.dataset.finalize()
+        if self.form == COMMAND_FORM:
+            from recorders.annotations import write_language_columns
+
+            write_language_columns(self.root, self._commands)
+
+
+def _without_pixels(record: CommandRecord) -> CommandRecord:
+    """What the annotations need of a record, without holding its frames until the end."""
+    from dataclasses import replace
+
+    return replace(record, episodes=[replace(e, images=e.images[:0]) for e in record.episodes])

@@ -128,6 +128,7 @@ def write_log(
         header = {
             "scene": scene,
             "command": record.command,
+            "command_paraphrases": list(record.paraphrases),
             "command_kind": record.command_kind,
             "subtask_count": record.subtask_count,
             "fps": record.fps,
@@ -303,7 +304,7 @@ class LogError(ValueError):
 def decode_message(schema, channel, data: bytes) -> dict:
     """A message of an lcil log as its JSON form, whichever encoding the channel uses."""
     if channel.message_encoding == "cdr":
-        return mcap_ros2.decode(schema.name, data)
+        return mcap_ros2.decode(schema.name, data, schema.data.decode() if schema.data else None)
     if channel.message_encoding == "json":
         return json.loads(data)
     raise LogError(f"channel {channel.topic}: message encoding {channel.message_encoding!r}; lcil writes json or cdr")
@@ -340,6 +341,7 @@ def read_log(path: Path) -> tuple[CommandRecord, dict]:
         command_kind=header["command_kind"],
         subtask_count=int(header["subtask_count"]),
         fps=int(header["fps"]),
+        paraphrases=tuple(header.get("command_paraphrases") or ()),  # logs before them have none
     )
     frames: dict[int, list] = {}
     images_at: dict[int, np.ndarray] = {}

@@ -68,7 +68,7 @@ _FIELDS = {
     "lcil_msgs/SceneObject": "string type\nstring color\nfloat64 x\nfloat64 y\nfloat64 yaw",
     "lcil_msgs/SceneSpec": "int64 seed\nstring split\nlcil_msgs/SceneObject[] objects",
     "lcil_msgs/Scene": "lcil_msgs/SceneSpec scene\nstring command\nstring command_kind\nuint32 subtask_count\nuint32 fps\n"
-    "string robot_type\nint64 timeline_origin_ns\nstring log_images\nstring settings_json",
+    "string robot_type\nint64 timeline_origin_ns\nstring log_images\nstring settings_json\nstring[] command_paraphrases",
     "lcil_msgs/SubTask": "uint32 subtask_index\nstring action\nstring task\nstring canonical_task\nint32 target_slot\n"
     "float32[] target_mask\nfloat32[] object_table\nuint32 object_table_columns\nuint32 length\nbool success\n"
     "string failure\nuint32 image_height\nuint32 image_width",
@@ -121,8 +121,9 @@ def msgdef(ros_type: str) -> str:
 
 
 @functools.cache
-def _codec(ros_type: str):
-    text = msgdef(ros_type)
+def _codec(ros_type: str, text: str | None = None):
+    """(encoder, decoder) for ``ros_type`` as ``text`` defines it (default: lcil's own definition)."""
+    text = text or msgdef(ros_type)
     return serialize_dynamic(ros_type, text)[ros_type], generate_dynamic(ros_type, text)[ros_type]
 
 
@@ -131,9 +132,12 @@ def encode(schema: str, message: dict) -> bytes:
     return _codec(TYPES[schema])[0](_to_ros(schema, message))
 
 
-def decode(ros_type: str, data: bytes) -> dict:
-    """A CDR message back in its JSON form (base64 aside: bytes stay bytes)."""
-    return _from_ros(ros_type, _plain(_codec(ros_type)[1](data)))
+def decode(ros_type: str, data: bytes, schema_text: str | None = None) -> dict:
+    """A CDR message back in its JSON form (base64 aside: bytes stay bytes).
+
+    ``schema_text``: the definition the log itself carries, so a log written before a
+    field was added still decodes (the field is then absent)."""
+    return _from_ros(ros_type, _plain(_codec(ros_type, schema_text)[1](data)))
 
 
 def _plain(value):

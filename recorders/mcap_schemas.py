@@ -131,6 +131,11 @@ SCHEMAS: dict[str, dict] = {
                 },
             },
             "command": {"type": "string"},
+            "command_paraphrases": {
+                "type": "array",
+                "items": {"type": "string"},
+                "description": "other wordings of the command, with the same sub-tasks",
+            },
             "command_kind": {"enum": ["sorting", "kitting"]},
             "subtask_count": {"type": "integer"},
             "fps": {"type": "integer"},

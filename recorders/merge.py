@@ -11,7 +11,7 @@ import pyarrow.parquet as pq
 from recorders.calibration import write_calibration
 from recorders.card import write_card
 from recorders.layout import DatasetLayout, RecordError
-from recorders.lerobot_sink import comparable_features
+from recorders.lerobot_sink import EPISODE_FORMS, comparable_features, episode_form
 
 
 def dataset_seeds(root: Path) -> list[int]:
@@ -28,6 +28,22 @@ def dataset_seeds(root: Path) -> list[int]:
 
 def _total_episodes(root: Path) -> int:
     return int(json.loads((Path(root) / "meta" / "info.json").read_text())["total_episodes"])
+
+
+FORM_WORDS = {"subtask": "sub-task episodes", "command": "command episodes"}
+
+
+def check_form(info: dict, wanted: str | None, root: Path) -> str:
+    """The dataset's episode form; a RecordError if ``wanted`` (when given) is another."""
+    have = episode_form(info["features"])
+    if wanted is not None and wanted not in EPISODE_FORMS:
+        raise RecordError(f"--episode must be one of {', '.join(EPISODE_FORMS)}; got {wanted!r}")
+    if wanted is not None and wanted != have:
+        raise RecordError(
+            f"{root} holds {FORM_WORDS[have]} (--episode {have}); one dataset holds one form: "
+            f"record {FORM_WORDS[wanted]} into another --out, or omit --episode to add {FORM_WORDS[have]}"
+        )
+    return have
 
 
 def check_compatible(reference: dict, other: dict, what: str) -> None:

@@ -13,12 +13,15 @@ from recorders.mcap_log import LOG_PATTERN
 @dataclass(frozen=True)
 class ScenePlan:
     seed: int
-    planned: int  # sub-tasks this scene contributes if all succeed
+    planned: int  # episodes this scene contributes if all succeed (its sub-tasks, or 1 command)
     cap: int | None = None  # stop the command after this many sub-tasks
 
 
-def plan_scenes(start: int, episodes: int, settings: DemoSettings) -> list[ScenePlan]:
-    """Consecutive scenes from ``start`` whose sub-tasks add up to ``episodes``."""
+def plan_scenes(start: int, episodes: int, settings: DemoSettings, form: str = "subtask") -> list[ScenePlan]:
+    """Consecutive scenes from ``start`` whose sub-tasks add up to ``episodes``, or in
+    command form one scene per episode (a command is never cut short)."""
+    if form == "command":
+        return [ScenePlan(seed, 1) for seed in range(start, start + episodes)]
     plans, total, seed = [], 0, start
     while total < episodes:
         _, _, subtasks, _ = plan_scene(seed, settings)

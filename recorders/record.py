@@ -10,7 +10,8 @@ Guarantees, and how:
   committed as an MCAP log (atomic rename), then added to its worker's shard. The
   dataset itself changes only by an atomic swap at the end. The next run converts
   any committed log that is not in the dataset yet ("recovered").
-- Re-running appends: new seeds continue after the last one used.
+- Re-running appends: new seeds continue after the last one used, in the episode
+  form the dataset already has.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import shutil
 import sys
 import time
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from lcil.demos.records import reason_kind
@@ -49,6 +50,9 @@ class RecordRequest:
     argv: str = ""
     backend: str = "local"  # "local" (worker processes) or "ray"
     ray_address: str | None = None  # an existing Ray cluster; None starts a local Ray instance
+    # "subtask" (one LeRobot episode per sub-task) or "command" (per whole command);
+    # None: the existing dataset's form, else "subtask".
+    episode_form: str | None = None
 
     @property
     def log_format(self) -> LogFormat:
@@ -68,6 +72,7 @@ class RunSummary:
     first_seed: int | None = None
     last_seed: int | None = None
     nodes: Counter = field(default_factory=Counter)  # episodes recorded per Ray node
+    form: str = "subtask"  # the episode form recorded
 
     @property
     def episodes(self) -> int:
@@ -87,13 +92,18 @@ class RunSummary:
 
     def text(self, out: Path) -> str:
         """What ``lcil record`` prints when it is done."""
+        form = self.form
         failed = self.failed_subtasks
-        attempted = self.episodes + failed
-        rate = self.episodes / attempted if attempted else 1.0
+        succeeded = sum(r.succeeded for r in self.scenes.values())
+        attempted = succeeded + failed
+        rate = succeeded / attempted if attempted else 1.0
+        saved = sum(r.succeeded for r in self.scenes.values() if r.episodes)
+        what = f"command episodes ({saved} sub-tasks, " if form == "command" else "episodes ("
         lines = [
-            f"recorded {self.episodes} episodes ({self.frames} frames) from {len(self.scenes)} scenes "
+            f"recorded {self.episodes} {what}{self.frames} frames) from {len(self.scenes)} scenes "
             f"(seeds {self.first_seed}..{self.last_seed}) into {out} in {self.seconds:.0f} s",
             f"expert sub-task success {rate:.4f}: {failed} failed and were not saved"
+            + (" (nor the rest of their commands)" if failed and form == "command" else "")
             + ("" if not failed else " (" + ", ".join(f"{k}: {v}" for k, v in self.failures.items()) + ")"),
         ]
         if self.recovered:
@@ -124,18 +134,24 @@ def record(request: RecordRequest) -> RunSummary:
     _check_codec(request.vcodec, settings, request.log_images)
     if request.log_encoding not in LOG_ENCODINGS:
         raise RecordError(f"--log-encoding must be one of {', '.join(LOG_ENCODINGS)}; got {request.log_encoding!r}")
+    from recorders.lerobot_sink import EPISODE_FORMS
+
+    if request.episode_form is not None and request.episode_form not in EPISODE_FORMS:
+        raise RecordError(f"--episode must be one of {', '.join(EPISODE_FORMS)}; got {request.episode_form!r}")
     layout = DatasetLayout.at(request.out)
     layout.check_writable()
     summary = RunSummary()
+    summary.form = request.episode_form or "subtask"
     started = time.time()
     with layout.lock():
         layout.recover_swap()
-        _check_existing(layout, settings)
+        request = replace(request, episode_form=_check_existing(layout, settings, request.episode_form))
         recovered_shards, recovered = _recover_logs(layout, request)
         summary.recovered = recovered
+        summary.form = request.episode_form
         used = logged_seeds(layout)
         start = request.seed if request.seed is not None else (max(used) + 1 if used else 0)
-        plans = plan_scenes(start, request.episodes, settings)
+        plans = plan_scenes(start, request.episodes, settings, request.episode_form)
         clash = sorted(used & {p.seed for p in plans})
         if clash:
             raise RecordError(
@@ -177,14 +193,18 @@ def _check_codec(vcodec: str | None, settings: DemoSettings, log_images: str | N
         raise RecordError(str(exc)) from exc
 
 
-def _check_existing(layout: DatasetLayout, settings: DemoSettings) -> None:
-    if not layout.is_dataset():
-        return
-    from recorders.lerobot_sink import dataset_features
-    from recorders.merge import check_compatible
+def _check_existing(layout: DatasetLayout, settings: DemoSettings, form: str | None) -> str:
+    """The episode form to record in; refuses settings the dataset was not recorded with."""
+    from recorders.lerobot_sink import DEFAULT_EPISODE_FORM, recorded_features
+    from recorders.merge import check_compatible, check_form
 
-    wanted = {"fps": settings.fps, "features": dataset_features(settings.camera.height, settings.camera.width)}
-    check_compatible(layout.info(), wanted, "this recording")
+    if not layout.is_dataset():
+        return form or DEFAULT_EPISODE_FORM
+    info = layout.info()
+    form = check_form(info, form, layout.root)
+    wanted = {"fps": settings.fps, "features": recorded_features(settings.camera.height, settings.camera.width, form)}
+    check_compatible(info, wanted, "this recording")
+    return form
 
 
 def _recover_logs(layout: DatasetLayout, request: RecordRequest) -> tuple[list[Path], int]:
@@ -197,7 +217,9 @@ def _recover_logs(layout: DatasetLayout, request: RecordRequest) -> tuple[list[P
     if not orphans:
         return [], 0
     shard = layout.shard("recovered")
-    episodes = convert_logs([log_path(layout.mcap_dir, s) for s in orphans], shard, vcodec=request.vcodec)
+    episodes = convert_logs(
+        [log_path(layout.mcap_dir, s) for s in orphans], shard, vcodec=request.vcodec, form=request.episode_form
+    )
     if episodes and request.progress:
         print(f"recovered {episodes} episodes from {len(orphans)} logs of an interrupted run", file=sys.stderr)
     return [shard], episodes
@@ -232,14 +254,18 @@ def _record_rounds(layout, request, plans, summary) -> list[Path]:
                 from recorders.convert import convert_logs
 
                 salvage = layout.shard(f"salvage-{round_no}-{done[0].seed}")
-                convert_logs([log_path(layout.mcap_dir, p.seed) for p in done], salvage, vcodec=request.vcodec)
+                convert_logs(
+                    [log_path(layout.mcap_dir, p.seed) for p in done], salvage, vcodec=request.vcodec,
+                    form=request.episode_form,
+                )
                 shards.append((done[0].seed, salvage))
                 for p in done:  # the worker may have died before reporting them
-                    summary.scenes[p.seed] = scene_result(read_log(log_path(layout.mcap_dir, p.seed))[0])
+                    record = read_log(log_path(layout.mcap_dir, p.seed))[0]
+                    summary.scenes[p.seed] = scene_result(record, request.episode_form)
             retry += todo
         got = summary.episodes
         missing = request.episodes - got - sum(p.planned for p in retry)
-        extra = plan_scenes(next_seed, missing, request.settings) if missing > 0 else []
+        extra = plan_scenes(next_seed, missing, request.settings, request.episode_form) if missing > 0 else []
         if extra:
             next_seed = extra[-1].seed + 1
         pending = retry + extra
@@ -265,10 +291,14 @@ def _run_blocks(layout, request, blocks, round_no, summary, bar) -> list[Path | 
     if request.backend == "ray":
         return _run_blocks_on_ray(request, blocks, roots, layout, summary, on_event)
     if len(blocks) == 1:
-        record_block(blocks[0], request.settings, roots[0], layout.mcap_dir, request.vcodec, request.log_format, on_event)
+        record_block(
+            blocks[0], request.settings, roots[0], layout.mcap_dir, request.vcodec, request.log_format,
+            request.episode_form, on_event,
+        )
         return roots
     jobs = [
-        (b, request.settings, str(r), str(layout.mcap_dir), request.vcodec, request.log_format) for b, r in zip(blocks, roots)
+        (b, request.settings, str(r), str(layout.mcap_dir), request.vcodec, request.log_format, request.episode_form)
+        for b, r in zip(blocks, roots)
     ]
     errors = processes.run_jobs(record_block, jobs, on_event, WORKER_PRELOAD)
     if errors:
@@ -289,7 +319,8 @@ def _run_blocks_on_ray(request, blocks, roots, layout, summary, on_event) -> lis
         on_event(event)
 
     jobs = [
-        (b, request.settings, str(r), str(layout.mcap_dir), request.vcodec, request.log_format) for b, r in zip(blocks, roots)
+        (b, request.settings, str(r), str(layout.mcap_dir), request.vcodec, request.log_format, request.episode_form)
+        for b, r in zip(blocks, roots)
     ]
     try:
         finished = ray_cluster.run_blocks(record_block_afresh, jobs, on_node_event, request.ray_address)
@@ -312,6 +343,7 @@ def _run_entry(request: RecordRequest, summary: RunSummary) -> dict:
         "seconds": round(summary.seconds, 1),
         "workers": request.workers,
         "backend": request.backend,
+        "episode_form": request.episode_form,
         "nodes": dict(summary.nodes),
         "settings": settings_dict(request.settings),
     }

@@ -12,6 +12,12 @@ from recorders.mcap_formats import DEFAULT_LOG_ENCODING, LOG_ENCODINGS
 
 DEFAULT_OUT = Path("datasets/lcil/pick_place")
 DEFAULT_EPISODES = 200
+EPISODE_FORMS = ("subtask", "command")  # recorders.lerobot_sink.EPISODE_FORMS, without importing LeRobot for --help
+EPISODE_HELP = (
+    "what one LeRobot episode is: a sub-task (task = its instruction) or a whole command (task = the command, "
+    "with LeRobot language_persistent annotations: plan, sub-tasks at their start, paraphrases); "
+    "default: the existing dataset's form, else subtask"
+)
 
 
 def cmd_record(args) -> int:
@@ -31,6 +37,7 @@ def cmd_record(args) -> int:
         argv="lcil " + shlex.join(sys.argv[1:]),
         backend=args.backend,
         ray_address=args.address,
+        episode_form=args.episode,
     )
     print(record(request).text(request.out))
     return 0
@@ -39,7 +46,7 @@ def cmd_record(args) -> int:
 def cmd_convert(args) -> int:
     from recorders.convert import convert
 
-    n = convert([Path(p) for p in args.logs], Path(args.out), repo_id=args.repo_id, vcodec=args.vcodec)
+    n = convert([Path(p) for p in args.logs], Path(args.out), repo_id=args.repo_id, vcodec=args.vcodec, form=args.episode)
     print(f"converted {n} episodes into {args.out}")
     return 0
 
@@ -89,7 +96,11 @@ def cmd_bench_ray(args) -> int:
 
 def register(sub) -> None:
     rec = sub.add_parser("record", help="record expert demonstrations into a LeRobot dataset (+ MCAP logs)")
-    rec.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, help=f"sub-task episodes to add (default {DEFAULT_EPISODES})")
+    rec.add_argument(
+        "--episodes", type=int, default=DEFAULT_EPISODES,
+        help=f"LeRobot episodes to add: sub-tasks, or whole commands with --episode command (default {DEFAULT_EPISODES})",
+    )
+    rec.add_argument("--episode", default=None, choices=EPISODE_FORMS, help=EPISODE_HELP)
     rec.add_argument("--out", default=str(DEFAULT_OUT), help=f"dataset root (default {DEFAULT_OUT})")
     rec.add_argument("--seed", type=int, default=None, help="first scene seed (default: after the last recorded)")
     rec.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="worker processes (default: one per core)")
@@ -117,6 +128,7 @@ def register(sub) -> None:
     conv.add_argument("--out", required=True, help="dataset root to create or extend")
     conv.add_argument("--repo-id", default=None)
     conv.add_argument("--vcodec", default=None, help="video codec: h264 (default) or libsvtav1")
+    conv.add_argument("--episode", default=None, choices=EPISODE_FORMS, help=EPISODE_HELP)
     conv.set_defaults(func=cmd_convert)
 
     card = sub.add_parser("card", help="(re)write a dataset's card, README.md, e.g. after a LeRobot tool rewrote the dataset")

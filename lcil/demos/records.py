@@ -54,6 +54,9 @@ class CommandRecord:
     subtask_count: int  # sub-tasks the command expands to (recorded or not)
     fps: int
     episodes: list[EpisodeRecord] = field(default_factory=list)
+    # Other wordings of the same command, each expanding to the same sub-tasks (the
+    # command episodes' ``task_aug`` annotations).
+    paraphrases: tuple[str, ...] = ()
 
     @property
     def seed(self) -> int:
@@ -64,6 +67,10 @@ class CommandRecord:
 
     def failures(self) -> list[EpisodeRecord]:
         return [e for e in self.episodes if not e.success]
+
+    def complete(self) -> bool:
+        """Every sub-task of the command was recorded and succeeded: a whole command episode."""
+        return len(self.episodes) == self.subtask_count and all(e.success for e in self.episodes)
 
 
 def reason_kind(failure: str | None) -> str:

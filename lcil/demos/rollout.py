@@ -68,6 +68,28 @@ def command_rng(seed: int, split: str) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), SPLITS[split], 1]))
 
 
+def paraphrase_rng(seed: int, split: str) -> np.random.Generator:
+    """A stream of its own for the command's paraphrases, so adding them changed no label."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), SPLITS[split], 2]))
+
+
+PARAPHRASES = 4  # wordings drawn per command; duplicates of the command or of each other dropped
+
+
+def command_paraphrases(command: Command, seed: int, split: str, n: int = PARAPHRASES) -> tuple[str, ...]:
+    """Other wordings of ``command`` ("move every red mug into the blue box", ...)."""
+    from lcil.language.generator import command_wording, surface
+
+    rng = paraphrase_rng(seed, split)
+    seen, out = {command.text}, []
+    for _ in range(n):
+        text = surface(command_wording(command, rng))
+        if text not in seen:
+            seen.add(text)
+            out.append(text)
+    return tuple(out)
+
+
 def plan_scene(seed: int, settings: DemoSettings) -> tuple[SceneSpec, Command, list[SubTask], np.random.Generator]:
     """The scene, its command and the sub-tasks, without simulating anything."""
     scene = sample_scene(seed, settings.scene, settings.split)
@@ -94,7 +116,10 @@ def record_command(seed: int, settings: DemoSettings, max_subtasks: int | None =
     """
     scene, command, subtasks, rng = plan_scene(seed, settings)
     labeler = LABELERS[settings.labels]
-    record = CommandRecord(scene, command.text, command.kind, len(subtasks), settings.fps)
+    record = CommandRecord(
+        scene, command.text, command.kind, len(subtasks), settings.fps,
+        paraphrases=command_paraphrases(command, seed, settings.split),
+    )
     sim = settings.table_top(scene)
     expert = ScriptedExpert(sim)
     table, slot_objects, held = None, None, None

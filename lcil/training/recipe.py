@@ -111,18 +111,22 @@ POLICY_COLUMNS = (
     "lcil.phase_step",
     "lcil.start_state",
 )
+# Command episodes' columns (`lcil record --episode command`): the sub-task the policy
+# acts on, where `task` is the whole command; kept where the dataset has them.
+COMMAND_COLUMNS = ("lcil.subtask", "lcil.subtask_start")
 INDEX_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")  # LeRobot's own
 ACTION_WINDOW = "lcil.action_window"
 ACTION_WINDOW_PAD = "lcil.action_window_is_pad"
-COPY_FORMAT = 2  # bump when the copy's content changes, so old copies are rebuilt
+COPY_FORMAT = 3  # bump when the copy's content changes, so old copies are rebuilt
 
 
 def action_windows(actions: np.ndarray, episodes: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray]:
-    """Each frame's next ``horizon`` actions (N, horizon, D) and which lie past its episode's end.
+    """Each frame's next ``horizon`` actions (N, horizon, D) and which lie past its segment's end.
 
-    As LeRobot's delta timestamps read them: an offset past the episode's last frame
-    repeats that frame's action and is marked as padding. ``episodes`` holds each
-    frame's episode index, frames of one episode contiguous and in order.
+    As LeRobot's delta timestamps read them at an episode's end: an offset past the
+    segment's last frame repeats that frame's action and is marked as padding.
+    ``episodes`` holds each frame's segment id (its episode, or in command episodes its
+    sub-task), frames of one segment contiguous and in order.
     """
     n = len(actions)
     if len(episodes) != n:
@@ -154,10 +158,15 @@ def training_copy(root: Path, horizon: int) -> Path:
         shutil.rmtree(copy)
     # The window in the order modify_features writes rows: data files sorted by path.
     files = sorted((root / "data").glob("*/*.parquet"))
-    tables = [pq.read_table(f, columns=["action", "episode_index"]) for f in files]
+    has_subtasks = "lcil.subtask_index" in info["features"]
+    columns = ["action", "episode_index"] + (["lcil.subtask_index"] if has_subtasks else [])
+    tables = [pq.read_table(f, columns=columns) for f in files]
     actions = np.concatenate([np.stack(t.column("action").to_numpy(zero_copy_only=False)) for t in tables]).astype(np.float32)
     episodes = np.concatenate([t.column("episode_index").to_numpy() for t in tables])
-    window, pad = action_windows(actions, episodes, horizon)
+    subtasks = np.concatenate([t.column(columns[-1]).to_numpy() for t in tables])
+    # A window stops at its sub-task's end: in a command episode the next sub-task follows.
+    segments = np.concatenate([[0], np.cumsum((np.diff(episodes) != 0) | (np.diff(subtasks) != 0))])
+    window, pad = action_windows(actions, segments, horizon)
     dim = actions.shape[1]
     repo = f"{root.parent.name}/{root.name}"
     modify_features(
@@ -166,7 +175,7 @@ def training_copy(root: Path, horizon: int) -> Path:
             ACTION_WINDOW: (window, {"dtype": "float32", "shape": [horizon, dim], "names": None}),
             ACTION_WINDOW_PAD: (pad, {"dtype": "bool", "shape": [horizon], "names": None}),
         },
-        remove_features=[k for k in info["features"] if k not in (*POLICY_COLUMNS, *INDEX_COLUMNS)],
+        remove_features=[k for k in info["features"] if k not in (*POLICY_COLUMNS, *COMMAND_COLUMNS, *INDEX_COLUMNS)],
         output_dir=copy,
         repo_id=f"{repo}_train",
     )

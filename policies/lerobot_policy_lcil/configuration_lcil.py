@@ -23,7 +23,13 @@ START_STATE = "lcil.start_state"
 # episode's end (repeats of its last action, as LeRobot pads them).
 ACTION_WINDOW = "lcil.action_window"
 ACTION_WINDOW_PAD = "lcil.action_window_is_pad"
-LABEL_KEYS = (TARGET_SLOT, TARGET_MASK, PHASE, PHASE_STEP, START_STATE, ACTION_WINDOW, ACTION_WINDOW_PAD)
+# Command episodes (`lcil record --episode command`): `task` is the whole command, so
+# the active sub-task's instruction and start time are columns of their own.
+SUBTASK_TEXT = "lcil.subtask"
+SUBTASK_START = "lcil.subtask_start"
+LABEL_KEYS = (
+    TARGET_SLOT, TARGET_MASK, PHASE, PHASE_STEP, START_STATE, ACTION_WINDOW, ACTION_WINDOW_PAD, SUBTASK_TEXT, SUBTASK_START,
+)
 ACTION_WINDOW_SOURCES = ("delta", "column")
 
 

@@ -39,6 +39,7 @@ from .configuration_lcil import (
     PHASE,
     PHASE_STEP,
     START_STATE,
+    SUBTASK_START,
     TARGET_MASK,
     TARGET_SLOT,
     LcilConfig,
@@ -155,6 +156,24 @@ class LcilModel(nn.Module):
 
     def primitive(self, phase: Tensor, w: Tensor) -> Tensor:
         return dmp.evaluate(phase, w, self.centres)
+
+
+def _within_subtask(actions: Tensor, pad: Tensor, phase: Tensor, phase_step: Tensor) -> tuple[Tensor, Tensor]:
+    """Pad and mask the window's actions past the end of the frame's sub-task.
+
+    Action t + k belongs to the sub-task while k <= T - 1 - t = (1 - phi*) / dphi*. In a
+    sub-task episode that is LeRobot's own padding at the episode's end (no change);
+    in a command episode the window would otherwise run into the next sub-task. Padded
+    actions repeat the sub-task's last one, as LeRobot pads at an episode's end.
+    """
+    left = torch.where(phase_step > 0, torch.round((1 - phase) / phase_step.clamp_min(1e-9)), torch.zeros_like(phase))
+    k = torch.arange(actions.shape[1], device=actions.device)
+    beyond = k[None, :] > left[:, None]
+    if not beyond.any():
+        return actions, pad
+    last = torch.minimum(k[None, :], left[:, None].long())  # B, K: the step each offset reads
+    actions = torch.gather(actions, 1, last[..., None].expand(-1, -1, actions.shape[2]))
+    return actions, pad | beyond
 
 
 def _require(batch: dict, key: str, shape_tail: tuple[int, ...] | None = None) -> Tensor:
@@ -289,6 +308,9 @@ class LcilPolicy(PreTrainedPolicy):
         phase_step = _require(batch, PHASE_STEP).view(-1).to(device)
         start = (_require(batch, START_STATE, (self.state_dim,)).to(device) - self.state_mean) / self.state_std
         tau = _require(batch, "timestamp").view(-1).to(device)
+        if SUBTASK_START in batch:  # a command episode: time since the active sub-task began
+            tau = tau - batch[SUBTASK_START].view(-1).to(device)
+        actions, pad = _within_subtask(actions, pad.to(device), phase, phase_step)
         words = _require(batch, OBS_WORD_VECTORS, (c.max_words, c.word_dim))
         word_mask = _require(batch, OBS_WORD_MASK, (c.max_words,))
         valid_actions = (~pad.to(device)).float()

@@ -37,7 +37,7 @@ from lerobot.utils.constants import OBS_LANGUAGE, POLICY_POSTPROCESSOR_DEFAULT_N
 
 from lcil.language.vectors import WordVectors
 
-from .configuration_lcil import LcilConfig
+from .configuration_lcil import SUBTASK_TEXT, LcilConfig
 
 OBS_WORD_VECTORS = OBS_LANGUAGE + ".word_vectors"  # (B, max_words, word_dim)
 OBS_WORD_MASK = OBS_LANGUAGE + ".attention_mask"  # (B, max_words) bool: a word is there
@@ -50,14 +50,17 @@ class MissingTaskError(ValueError):
 @ProcessorStepRegistry.register(name="lcil_word_vectors")
 @dataclass
 class WordVectorsProcessorStep(ObservationProcessorStep):
-    """The ``task`` text (complementary data) -> GloVe word-vector matrix + word mask.
+    """The instruction text (complementary data) -> GloVe word-vector matrix + word mask.
 
+    The instruction is ``task``, or ``lcil.subtask`` where the batch has it: in a
+    command episode ``task`` is the whole command and the policy acts on one sub-task.
     The vectors come from ``lcil setup``'s cut of GloVe 6B 50d; unknown words get a
     zero row and are counted (``unknown_counts``) and logged once each.
     """
 
     task_key: str = "task"
     max_words: int = 15
+    subtask_key: str = SUBTASK_TEXT
     _vectors: Any = field(default=None, init=False, repr=False)
 
     @property
@@ -68,7 +71,9 @@ class WordVectorsProcessorStep(ObservationProcessorStep):
 
     def observation(self, observation: dict) -> dict:
         comp = self.transition.get(TransitionKey.COMPLEMENTARY_DATA) or {}
-        task = comp.get(self.task_key)
+        task = comp.get(self.subtask_key)
+        if task is None:
+            task = comp.get(self.task_key)
         if task is None:
             raise MissingTaskError(
                 f"the batch has no '{self.task_key}': lcil needs the instruction text (LeRobot datasets and "
@@ -89,7 +94,7 @@ class WordVectorsProcessorStep(ObservationProcessorStep):
         return observation
 
     def get_config(self) -> dict[str, Any]:
-        return {"task_key": self.task_key, "max_words": self.max_words}
+        return {"task_key": self.task_key, "max_words": self.max_words, "subtask_key": self.subtask_key}
 
     def transform_features(
         self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
