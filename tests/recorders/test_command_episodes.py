@@ -50,6 +50,7 @@ def commands(tmp_path_factory):
     summary = record(RecordRequest(out=root, episodes=COMMANDS, seed=0, workers=2, settings=SETTINGS, progress=False,
                                    episode_form="command"))
     assert summary.episodes == COMMANDS
+    assert summary.text(root).startswith(f"recorded {COMMANDS} command episodes (")
     return root
 
 
@@ -96,6 +97,14 @@ def test_each_episode_is_a_whole_command_whose_annotations_agree_with_its_frames
             assert active["content"] == cols["lcil.subtask"][i]
             assert active["timestamp"] == pytest.approx(cols["lcil.subtask_start"][i], abs=1e-6)
             assert cols["lcil.phase"][i] == pytest.approx(0.0) if i in starts else cols["lcil.phase"][i] > 0
+
+
+def test_the_card_describes_command_episodes_and_their_annotations(commands):
+    card = (commands / "README.md").read_text()
+    assert "**each episode is one whole command**" in card and "`lcil record --episode command`" in card
+    assert f"- episodes (commands): {COMMANDS}, holding " in card
+    assert "## Annotations" in card and '"style": "subtask"' in card and "active_at(" in card
+    assert "| `language_persistent` | language |" in card and "| `lcil.subtask_start` | float32 |" in card
 
 
 def test_lerobot_dataset_serves_the_annotations_and_the_command_as_task(commands):
@@ -264,9 +273,9 @@ def test_lcil_trains_on_command_episodes_with_stock_lerobot_train(commands, tmp_
 
 def test_the_policy_reads_the_subtask_not_the_command(commands):
     """In a command episode the words the policy encodes are the active sub-task's."""
+    from lerobot.processor import TransitionKey
     from lerobot_policy_lcil.configuration_lcil import SUBTASK_TEXT
     from lerobot_policy_lcil.processor_lcil import OBS_WORD_VECTORS, WordVectorsProcessorStep
-    from lerobot.processor import TransitionKey
 
     ds = _load(commands)
     item = ds[5]
