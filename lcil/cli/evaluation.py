@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from lcil.cli.common import UsageError, check_controller
+from lcil.sim.perturb import PERTURBATIONS
 
 RUN_SEED_SEARCH = 5000
 
@@ -20,6 +21,8 @@ def cmd_eval(args) -> int:
         raise UsageError(f"--scenes must be at least 2 (half sorting, half kitting); got {args.scenes}")
     if args.address and args.backend != "ray":
         raise UsageError("--address needs --backend ray")
+    if args.perturb and args.commands != "thesis":
+        raise UsageError("--perturb runs on the thesis commands (--commands thesis)")
     metrics = evaluate(
         Path(args.out),
         scenes=args.scenes,
@@ -31,6 +34,7 @@ def cmd_eval(args) -> int:
         backend=args.backend,
         ray_address=args.address,
         commands=args.commands,
+        perturb=args.perturb,
     )
     print(f"{headline(metrics)}; report in {args.out}/report.md")
     return 0
@@ -94,6 +98,12 @@ def register(sub) -> None:
         choices=("thesis", "natural"),
         help="thesis: the source's sorting and kitting templates (default); natural: commands as people type them, "
         "the constructions in turn (README, language section)",
+    )
+    ev.add_argument(
+        "--perturb", default=None, choices=PERTURBATIONS,
+        help="perturb every command in the simulator: displace (the target cup slides 3-8 cm during the approach), "
+        "slip (the held cup leaves the hand), bin (the target bin moves 3-8 cm before the place), add (a new cup "
+        "appears mid-command), noise (0.01 rad joint-target noise and a one-step delay); seeded, logged per scene",
     )
     ev.add_argument("--backend", default="local", choices=("local", "ray"))
     ev.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")

@@ -25,8 +25,18 @@ LookHook = Callable[[np.ndarray, list[int], list[Detection]], None]
 class SimWorld:
     """The world the :class:`~lcil.control.sequencer.Sequencer` acts in."""
 
-    def __init__(self, sim: TableTop, detector: ColorDetector | None, record: bool = False, on_look: LookHook | None = None):
+    def __init__(
+        self,
+        sim: TableTop,
+        detector: ColorDetector | None,
+        record: bool = False,
+        on_look: LookHook | None = None,
+        perturber=None,
+    ):
+        """``perturber``: a :class:`lcil.sim.perturb.Perturber` acting in the simulator
+        (on objects or the actuation) as the command runs; the controller only sees it."""
         self.sim = sim
+        self.perturber = perturber
         self.detector = detector
         self.record = record
         self.on_look = on_look
@@ -54,13 +64,19 @@ class SimWorld:
             self.on_look(truth, truth_objects, detections)
 
     def observe(self, subtask, first: bool) -> dict:
+        if first and self.perturber is not None:
+            self.perturber.start(subtask, self.sim)
         if first and subtask.action == "pick":
             self.look()
         self.current_text = subtask.text
         return {"state": self.sim.state(), "table": self.table, "text": subtask.text}
 
     def step(self, action: np.ndarray) -> None:
+        if self.perturber is not None:
+            action = self.perturber.actuate(action, self.sim)
         self.sim.step(action)
+        if self.perturber is not None:
+            self.perturber.after_step(self.sim)
         self._stepped_since_look = True
         if self.record:
             self.frames.append(self.sim.render())

@@ -37,6 +37,17 @@ def _cell(x) -> str:
     return "-" if x is None or (isinstance(x, float) and np.isnan(x)) else f"{x:.3f}"
 
 
+def _perturbation_line(metrics: dict) -> str:
+    kind = metrics.get("perturbation")
+    if not kind:
+        return ""
+    e = metrics.get("perturbation_events", {})
+    size = f", mean size {e['mean_size']}" if e.get("mean_size") is not None else ""
+    return (f" Perturbation `{kind}` (lcil.sim.perturb): fired {e.get('fired', 0)} times in {e.get('scenes', 0)} scenes"
+            f"{size}, skipped {e.get('skipped', 0)} (no free spot, or the command ended first); per scene in "
+            "perturbations.json.")
+
+
 def write_report(metrics: dict, failures: list[dict], out: Path) -> Path:
     groups = ("sorting", "kitting", "overall")
     lines = [
@@ -46,7 +57,7 @@ def write_report(metrics: dict, failures: list[dict], out: Path) -> Path:
         f"{metrics['first_seed']} ("
         + ("natural commands, the constructions in turn; each in the group its effect belongs to"
            if metrics.get("commands") == "natural" else "half sorting, half kitting")
-        + f"); {metrics['seconds']:.0f} s.",
+        + f"); {metrics['seconds']:.0f} s." + _perturbation_line(metrics),
         "",
         "## Model performance summary (thesis table 4.1)",
         "",

@@ -33,21 +33,31 @@ def _init_worker(policy: str | None, one_thread: bool = True) -> None:
         _CONTROLLER = "expert"
 
 
-def _run_one(job: tuple[int, str, bool]):
+def _run_one(job: tuple[int, str, bool, str | None]):
     from lcil.evaluation.scoring import CommandOutcome, score_command
 
-    seed, plan_kind, record = job
+    seed, plan_kind, record, perturb = job
     scene, command = command_for(seed, plan_kind)
     kind = command.kind  # the group its effect belongs to: sorting or kitting
     try:
-        return score_command(scene, command, _CONTROLLER, record=record, kind=kind)
+        return score_command(scene, command, _CONTROLLER, record=record, kind=kind, perturb=perturb)
     except Exception as exc:  # one broken scene must not cost the other 599: record it, loudly
         import traceback
 
         print(f"lcil eval: scene {seed} raised:\n{traceback.format_exc()}", file=sys.stderr)
         failed = CommandOutcome(seed, kind, command.text, failure=f"error: {type(exc).__name__}: {exc}")
         failed.construction = getattr(command, "construction", None)
+        failed.perturbation = perturb
         return failed
+
+
+def _event_counts(outcomes) -> dict:
+    """How often the perturbation fired, and how far (mean size of the firings)."""
+    fired = [e for o in outcomes for e in o.perturbations if not e["detail"].startswith("skipped")]
+    skipped = sum(1 for o in outcomes for e in o.perturbations if e["detail"].startswith("skipped"))
+    sizes = [e["size"] for e in fired]
+    return {"fired": len(fired), "skipped": skipped, "scenes": len(outcomes),
+            "mean_size": round(sum(sizes) / len(sizes), 4) if sizes else None}
 
 
 def _run_chunk(jobs, policy):
@@ -67,18 +77,21 @@ def evaluate(
     backend: str = "local",
     ray_address: str | None = None,
     commands: str = "thesis",
+    perturb: str | None = None,
 ) -> dict:
     """Run every scene, write metrics.json, the report, plots, failure list and videos.
 
     ``commands``: "thesis" (the source's sorting and kitting templates) or "natural"
-    (the constructions beyond them, :mod:`lcil.language.natural`).
+    (the constructions beyond them, :mod:`lcil.language.natural`). ``perturb``: a
+    :mod:`lcil.sim.perturb` kind applied to every command; each scene's events go to
+    ``perturbations.json``.
     """
     from tqdm import tqdm
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan = natural_plan(scenes, first_seed) if commands == "natural" else scene_plan(scenes, first_seed)
-    jobs = [(seed, kind, False) for seed, kind in plan]
+    jobs = [(seed, kind, False, perturb) for seed, kind in plan]
     plan_kind = dict(plan)
     started = time.time()
     outcomes = []
@@ -112,12 +125,19 @@ def evaluate(
     metrics["scenes"] = scenes
     metrics["first_seed"] = first_seed
     metrics["commands"] = commands
+    metrics["perturbation"] = perturb
+    if perturb is not None:
+        metrics["perturbation_events"] = _event_counts(outcomes)
+        log = [{"seed": o.seed, "kind": o.kind, "completed": o.completed, "events": o.perturbations,
+                "requirements": o.perturbation_checks} for o in outcomes]
+        (out / "perturbations.json").write_text(strict_json(log, indent=2))
     metrics["seconds"] = round(seconds, 1)
     metrics["backend"] = backend
     metrics["failures"] = taxonomy(outcomes)
     (out / "metrics.json").write_text(strict_json(metrics, indent=2))
     failures = [
-        {"seed": o.seed, "kind": o.kind, "construction": o.construction, "command": o.command, "module": blame(o), "reason": o.failure}
+        {"seed": o.seed, "kind": o.kind, "construction": o.construction, "command": o.command, "module": blame(o),
+         "reason": o.failure, **({"perturbations": o.perturbations} if perturb else {})}
         for o in outcomes
         if not o.completed
     ]
@@ -133,7 +153,7 @@ def evaluate(
         from lcil.evaluation.video import write_video
 
         for f in failures[:videos]:
-            o = _run_one((f["seed"], plan_kind[f["seed"]], True))
+            o = _run_one((f["seed"], plan_kind[f["seed"]], True, perturb))
             write_video(o, out / "videos" / f"failure-{f['kind']}-{f['seed']}.mp4")
     return metrics
 

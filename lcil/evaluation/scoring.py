@@ -63,6 +63,9 @@ class CommandOutcome:
     failure: str | None = None  # the module that failed first, and why
     construction: str | None = None  # a natural command's construction (lcil.language.natural)
     pick_starts_clean: list[bool] = field(default_factory=list)  # detection at each pick start after the first
+    perturbation: str | None = None  # lcil.sim.perturb kind applied, if any
+    perturbations: list[dict] = field(default_factory=list)  # its events: step, sub-task, object, size
+    perturbation_checks: list[dict] = field(default_factory=list)  # what it requires of the end state
     frames: list[np.ndarray] = field(default_factory=list)
     frame_labels: list[str] = field(default_factory=list)
 
@@ -73,6 +76,7 @@ class CommandOutcome:
             self.subtask_generation
             and len(self.subtasks) == self.expected_subtasks
             and all(s.succeeded for s in self.subtasks)
+            and all(c["ok"] for c in self.perturbation_checks)
         )
 
     @property
@@ -102,21 +106,35 @@ def score_command(
     max_steps: int = DEFAULT_MAX_STEPS,
     kind: str | None = None,
     visual: str = DEFAULT_VISUAL,
+    perturb: str | None = None,
 ) -> CommandOutcome:
     """Execute ``command`` in ``scene`` with a controller and score it.
 
     ``controller``: a controller (an lcil checkpoint's), ``"expert"`` (the oracle), or
     a function that makes one for the simulated scene (controllers that need
     privileged state, such as the oracle or a test's scripted mistakes).
+    ``perturb``: a :mod:`lcil.sim.perturb` kind applied while the command runs (thesis
+    sorting and kitting commands).
     """
     camera = camera or CameraConfig()
     text = command if isinstance(command, str) else command.text
     outcome = CommandOutcome(int(scene.seed or 0), kind or getattr(command, "kind", "command"), text)
     outcome.construction = getattr(command, "construction", None)
-    sim = TableTop(scene, camera, visual=visual)
+    perturber, spares = None, ()
+    if perturb is not None:
+        from lcil.sim.perturb import PerturbError, Perturber, command_facts, spare_color
+
+        if not isinstance(command, Command):
+            raise PerturbError("perturbations run on the thesis's sorting and kitting commands (lcil.scene.commands)")
+        facts = command_facts(command, scene)
+        perturber = Perturber(perturb, outcome.seed, facts)
+        spare = spare_color(perturb, facts, scene, outcome.seed)
+        spares = (spare,) if spare else ()
+        outcome.perturbation = perturb
+    sim = TableTop(scene, camera, visual=visual, spare_cups=spares)
     try:
         scorer = Scorer(sim, outcome)
-        world = SimWorld(sim, ColorDetector() if detector else None, record=record, on_look=scorer.look)
+        world = SimWorld(sim, ColorDetector() if detector else None, record=record, on_look=scorer.look, perturber=perturber)
         # Sub-task generation: the parser on what the camera shows, against the
         # expansion of the command on the true scene.
         if isinstance(command, Command):
@@ -129,6 +147,9 @@ def score_command(
         scorer.controller = ctrl
         run = run_command(text, world, ctrl, max_steps=max_steps, watcher=scorer)
         outcome.frames, outcome.frame_labels = world.frames, world.frame_labels
+        if perturber is not None:
+            perturber.finish()
+            outcome.perturbations = [e.to_dict() for e in perturber.events]
         if run.parse_error is not None:
             outcome.failure = f"parser: {run.parse_error}"
             return outcome
@@ -141,14 +162,19 @@ def score_command(
             outcome.subtask_generation = True
         sim.settle(SETTLE_SECONDS)
         scorer.judge_places()
+        if perturber is not None:
+            outcome.perturbation_checks = perturber.requirements(sim)
         failed = run.sequence.failure
         if failed is not None:
             outcome.failure = f"control: {failed.reason}"
         if outcome.failure is None and not outcome.subtask_generation:
             outcome.failure = "parser: the sub-tasks differ from the command's expansion"
         if outcome.failure is None and not outcome.completed:
-            bad = next(s for s in outcome.subtasks if not s.succeeded)
-            outcome.failure = f"control: {bad.reason or bad.action + ' did not succeed'}"
+            bad = next((s for s in outcome.subtasks if not s.succeeded), None)
+            if bad is not None:
+                outcome.failure = f"control: {bad.reason or bad.action + ' did not succeed'}"
+            else:  # every sub-task succeeded, but the perturbation's requirement was not met
+                outcome.failure = f"control: {next(c['reason'] for c in outcome.perturbation_checks if not c['ok'])}"
     finally:
         sim.close()
     return outcome

@@ -127,7 +127,7 @@ def _place_all(rng, colors, placed, sample_one) -> bool:
     for color in colors:
         for _ in range(100):
             obj = sample_one(rng, color)
-            if obj is not None and (obj.type == "cup" or _bin_fits(obj, placed)):
+            if obj is not None and (obj.type == "cup" or bin_fits(obj, placed)):
                 placed.append(obj)
                 break
         else:
@@ -137,10 +137,15 @@ def _place_all(rng, colors, placed, sample_one) -> bool:
 
 def _sample_bin(rng, color) -> ObjectSpec | None:
     yaw = float(rng.uniform(0.0, math.pi / 2))  # a square bin repeats every 90 degrees
-    reach = BIN_OUTER_HALF * (abs(math.cos(yaw)) + abs(math.sin(yaw)))  # half extent of its footprint
+    reach = bin_reach(yaw)
     x = float(rng.uniform(WORKSPACE_X[0] + reach, WORKSPACE_X[1] - reach))
     y = float(rng.uniform(WORKSPACE_Y[0] + reach, WORKSPACE_Y[1] - reach))
     return ObjectSpec("bin", color, x, y, yaw)
+
+
+def bin_reach(yaw: float) -> float:
+    """Half the extent of a bin's footprint along x or y at ``yaw``."""
+    return BIN_OUTER_HALF * (abs(math.cos(yaw)) + abs(math.sin(yaw)))
 
 
 def _sample_cup(rng, color, bins, cups) -> ObjectSpec | None:
@@ -168,7 +173,7 @@ def _bin_corners(b: ObjectSpec) -> list[tuple[float, float]]:
     return [(b.x + c * lx - s * ly, b.y + s * lx + c * ly) for lx, ly in ((h, h), (-h, h), (-h, -h), (h, -h))]
 
 
-def _bin_fits(new: ObjectSpec, bins: list[ObjectSpec]) -> bool:
+def bin_fits(new: ObjectSpec, bins: list[ObjectSpec]) -> bool:
     """Separating-axis test: the largest gap along any square's edge normal is a lower
     bound on the wall-to-wall distance. Plain floats: this runs thousands of times
     for crowded tables, where numpy's per-call overhead dominated."""

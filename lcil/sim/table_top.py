@@ -37,6 +37,7 @@ __all__ = ["CameraConfig", "ObjectState", "TableTop", "HOME_TCP", "HOME_YAW"]
 
 # Home: hand high above the robot's base, outside the camera's view of the workspace.
 HOME_TCP = np.array([0.20, 0.0, 0.42])
+SPARE_PARKING = (1.6, 1.2)  # where spare cups wait: on the table plane, out of reach and out of view
 HOME_YAW = NATURAL_YAW_OFFSET  # the closing axis at home, reaching along +x
 SETTLE_SECONDS = 0.3
 
@@ -66,7 +67,16 @@ class ObjectState:
 class TableTop:
     """One compiled scene, ready to step and render."""
 
-    def __init__(self, scene: SceneSpec, camera: CameraConfig | None = None, fps: int = 10, visual: str = DEFAULT_VISUAL):
+    def __init__(
+        self,
+        scene: SceneSpec,
+        camera: CameraConfig | None = None,
+        fps: int = 10,
+        visual: str = DEFAULT_VISUAL,
+        spare_cups: tuple[str, ...] = (),
+    ):
+        """``spare_cups``: colours of cups built off the table, out of every query and
+        out of view, that :meth:`add_cup` can bring in mid-command (a perturbation)."""
         self.scene = scene
         self.camera = camera or CameraConfig()
         self.fps = fps
@@ -86,6 +96,12 @@ class TableTop:
                 self._bin_entities[i] = entity
             frame.pos = [obj.x, obj.y, 0.0]
             frame.quat = [math.cos(obj.yaw / 2), 0.0, 0.0, math.sin(obj.yaw / 2)]
+        self._spares: list[tuple[str, Cup]] = []
+        for k, color in enumerate(spare_cups):
+            entity = Cup(color, name=f"spare{k}")
+            frame = self.arena.add_free_entity(entity)
+            frame.pos = [SPARE_PARKING[0], SPARE_PARKING[1] + 0.15 * k, 0.0]
+            self._spares.append((color, entity))
 
         self.physics = mjcf.Physics.from_mjcf_model(self.arena.mjcf_model)
         self.model: mujoco.MjModel = self.physics.model.ptr
@@ -110,6 +126,7 @@ class TableTop:
             i: set(np.array(bind(e.mjcf_model.find_all("geom")).element_id).ravel().tolist())
             for i, e in self._cup_entities.items()
         }
+        self._spare_bodies = [(color, self._root_body_id(e), e) for color, e in self._spares]
         arm_joint_names = [j.full_identifier for j in self.arm.joints]
         self.ik = ArmIK(self.model, self.arm.tcp.full_identifier, arm_joint_names, REST_POSTURE)
         self.home_q = self.ik.solve(HOME_TCP, gripper_down(HOME_YAW), REST_POSTURE)
@@ -270,6 +287,59 @@ class TableTop:
         x, y = o.spec.bin_slot_xy(slot) if slot is not None else (o.spec.x, o.spec.y)
         col, row = self.project(np.array([[x, y, 0.0]]))[0]
         return np.array([col / self.camera.width, row / self.camera.height])
+
+    # -- moving objects (perturbations: lcil.sim.perturb) -----------------------------
+
+    def move_cup(self, index: int, x: float, y: float) -> None:
+        """Put cup ``index`` upright at (x, y) on the table, at rest (its scene pose follows:
+        "nearest the gripper's home" is judged where a cup was put down)."""
+        from dataclasses import replace
+
+        self._set_free_body(self._body_ids[index], x, y)
+        objects = list(self.scene.objects)
+        objects[index] = replace(objects[index], x=float(x), y=float(y), yaw=0.0)
+        self.scene = replace(self.scene, objects=tuple(objects))
+
+    def move_bin(self, index: int, dx: float, dy: float) -> None:
+        """Shift bin ``index`` by (dx, dy) on the table, with the cups standing in it."""
+        from dataclasses import replace
+
+        inside = [c for c in self.scene.cups if checks.cup_within_bin(self, c, index) and self.object_state(c).position[2] < 0.02]
+        body = self._body_ids[index]
+        self.model.body_pos[body, :2] += (dx, dy)
+        spec = self.scene.objects[index]
+        objects = list(self.scene.objects)
+        objects[index] = replace(spec, x=spec.x + dx, y=spec.y + dy)
+        self.scene = replace(self.scene, objects=tuple(objects))
+        for c in inside:
+            p = self.object_state(c).position
+            self.move_cup(c, p[0] + dx, p[1] + dy)
+        mujoco.mj_forward(self.model, self.data)
+
+    def add_cup(self, color: str, x: float, y: float) -> int:
+        """Bring a spare cup of ``color`` onto the table at (x, y); its new scene index."""
+        from dataclasses import replace
+
+        k = next((k for k, (c, _, _) in enumerate(self._spare_bodies) if c == color), None)
+        if k is None:
+            raise ValueError(f"no spare {color} cup was built into this scene (spare_cups)")
+        _, body, entity = self._spare_bodies.pop(k)
+        index = len(self.scene.objects)
+        self.scene = replace(self.scene, objects=(*self.scene.objects, ObjectSpec("cup", color, float(x), float(y))))
+        self._body_ids[index] = body
+        self._cup_entities[index] = entity
+        self._cup_geoms[index] = set(np.array(self.physics.bind(entity.mjcf_model.find_all("geom")).element_id).ravel().tolist())
+        self._set_free_body(body, x, y)
+        return index
+
+    def _set_free_body(self, body: int, x: float, y: float) -> None:
+        joint = int(self.model.body_jntadr[body])
+        if joint < 0 or self.model.jnt_type[joint] != mujoco.mjtJoint.mjJNT_FREE:
+            raise ValueError(f"body {body} is not a free body")
+        q, v = int(self.model.jnt_qposadr[joint]), int(self.model.jnt_dofadr[joint])
+        self.data.qpos[q : q + 7] = [x, y, 0.0005, 1.0, 0.0, 0.0, 0.0]
+        self.data.qvel[v : v + 6] = 0.0
+        mujoco.mj_forward(self.model, self.data)
 
     def close(self) -> None:
         if self._renderer is not None:
