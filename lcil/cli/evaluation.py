@@ -35,6 +35,7 @@ def cmd_eval(args) -> int:
         ray_address=args.address,
         commands=args.commands,
         perturb=args.perturb,
+        recovery=args.recovery == "on",
     )
     print(f"{headline(metrics)}; report in {args.out}/report.md")
     return 0
@@ -104,6 +105,12 @@ def register(sub) -> None:
         help="perturb every command in the simulator: displace (the target cup slides 3-8 cm during the approach), "
         "slip (the held cup leaves the hand), bin (the target bin moves 3-8 cm before the place), add (a new cup "
         "appears mid-command), noise (0.01 rad joint-target noise and a one-step delay); seeded, logged per scene",
+    )
+    ev.add_argument(
+        "--recovery", default="off", choices=("on", "off"),
+        help="on: the runner re-detects during sub-tasks, retries failed picks, re-picks a slipped cup, re-tries a "
+        "place whose cup missed the bin and re-expands a command that can grow (metrics add first-attempt figures "
+        "and the retries); off (default): the thesis's open-loop FSM",
     )
     ev.add_argument("--backend", default="local", choices=("local", "ray"))
     ev.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")

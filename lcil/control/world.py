@@ -21,6 +21,21 @@ from lcil.sim.table_top import CameraConfig, TableTop
 # Called on every look with (true table, scene object per true slot, detections in slot order).
 LookHook = Callable[[np.ndarray, list[int], list[Detection]], None]
 
+# Tracking (recovery on): how far an object may have moved between two looks, in image
+# widths (about 13 cm), the least shift that counts as a move (about 0.6 cm: not box
+# jitter), and the least area a box keeps to be trusted (a box the arm half covers is not).
+TRACK_RADIUS = 0.2
+TRACK_MIN_SHIFT = 0.015
+TRACK_MIN_AREA = 0.8
+RETREAT_STEPS = 10  # 1 s back home before a retry
+
+def _centre(row: np.ndarray) -> np.ndarray:
+    return np.array([(row[1] + row[3]) / 2, (row[2] + row[4]) / 2])
+
+
+def _area(row: np.ndarray) -> float:
+    return float(max(row[3] - row[1], 0.0) * max(row[4] - row[2], 0.0))
+
 
 class SimWorld:
     """The world the :class:`~lcil.control.sequencer.Sequencer` acts in."""
@@ -47,21 +62,72 @@ class SimWorld:
         self.slot_objects: list[int | None] = []  # the scene object each filled slot shows (None: spurious)
         self._stepped_since_look = True
 
-    def look(self) -> None:
+    def look(self, report: bool = True) -> None:
         """Detect objects in the current frame, once per frame: a second look at the same
-        frame (the first pick starts where the command's first look was) sees the same."""
+        frame (the first pick starts where the command's first look was) sees the same.
+        ``report``: tell ``on_look`` (the scorer judges detection at a command's first
+        frame and at pick starts; a recovery's extra looks are not those)."""
         if not self._stepped_since_look:
             return
         self._stepped_since_look = False
+        self.table, self.slot_objects, truth, truth_objects, detections = self._detect()
+        if report and self.on_look is not None and detections is not None:
+            self.on_look(truth, truth_objects, detections)
+
+    def _detect(self):
         truth, truth_objects = self.sim.object_table()
         if self.detector is None:
-            self.table, self.slot_objects = truth, list(truth_objects)
-            return
+            return truth, list(truth_objects), truth, truth_objects, None
         table, detections = self.detector.object_table(self.sim.render())
-        self.table = table
-        self.slot_objects = [match_detection(d, truth, truth_objects) for d in detections]
-        if self.on_look is not None:
-            self.on_look(truth, truth_objects, detections)
+        return table, [match_detection(d, truth, truth_objects) for d in detections], truth, truth_objects, detections
+
+    def track(self, kinds: tuple[int, ...] | None = None) -> bool:
+        """Closed-loop perception within a sub-task: look again and move each known object
+        to where it is seen now; True when something moved.
+
+        An object is matched to the nearest new detection of its own class within
+        ``TRACK_RADIUS``; one not seen (the arm hides it), or seen smaller than it was (the
+        arm covers part of it), keeps its last confident estimate. Only the classes in
+        ``kinds`` are followed (None: all). Slots stay as they are, so the controller's
+        view of which object is which does not reshuffle."""
+        new, new_objects, *_ = self._detect()
+        moved = False
+        taken: set[int] = set()
+        for k, row in enumerate(self.table):
+            if row[0] == 0 or (kinds is not None and int(row[0]) not in kinds):
+                continue
+            best, dist = None, TRACK_RADIUS
+            for j, other in enumerate(new):
+                if j in taken or other[0] != row[0]:
+                    continue
+                d = float(np.hypot(*(_centre(other) - _centre(row))))
+                if d < dist:
+                    best, dist = j, d
+            if best is None or _area(new[best]) < TRACK_MIN_AREA * _area(row) or dist < TRACK_MIN_SHIFT:
+                continue
+            taken.add(best)
+            self.table = self.table.copy()
+            self.table[k] = new[best]
+            if k < len(self.slot_objects) and best < len(new_objects):
+                self.slot_objects[k] = new_objects[best]
+            moved = True
+        return moved
+
+    def retreat(self, steps: int = RETREAT_STEPS) -> int:
+        """Move the arm back home, gripper open, in ``steps`` control steps: a retry starts
+        where the camera sees the table and where the demonstrations start. Returns the
+        steps taken."""
+        from lcil.scene.robot import MAX_OPENING
+
+        start = self.sim.command.astype(float)
+        home = np.concatenate([self.sim.home_q, [MAX_OPENING]])
+        for k in range(1, steps + 1):
+            self.step((start + (home - start) * (k / steps)).astype(np.float32))
+        return steps
+
+    def fresh_table(self) -> np.ndarray:
+        """The object table of the current frame, without changing what the controller sees."""
+        return self._detect()[0]
 
     def observe(self, subtask, first: bool) -> dict:
         if first and self.perturber is not None:

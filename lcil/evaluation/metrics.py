@@ -59,6 +59,7 @@ def summarize(outcomes) -> dict:
 
 def _group(outcomes) -> dict:
     c = Counter()
+    retry_reasons = Counter()
     for o in outcomes:
         c["commands"] += 1
         c["generation_ok"] += bool(o.subtask_generation)
@@ -72,6 +73,16 @@ def _group(outcomes) -> dict:
         c["required_subtasks"] += o.expected_subtasks
         c["completed"] += bool(o.completed)
         c["completed_lenient"] += bool(o.completed_lenient)
+        c["completed_first_attempt"] += bool(o.completed_first_attempt)
+        attempts = list(getattr(o, "attempts", None) or o.subtasks)
+        firsts = [a for a in attempts if a.attempt == 0 and a.retry_reason is None]
+        for a in firsts:
+            c[f"{a.action}_first_attempted"] += 1
+            c[f"{a.action}_first_ok"] += bool(a.success)
+        for a in attempts:
+            if a.retry_reason is not None:
+                c["retries"] += 1
+                retry_reasons[a.retry_reason.split(":")[0]] += 1
         subs = list(o.subtasks)
         for s in subs:
             if s.attention_correct is not None:
@@ -113,6 +124,13 @@ def _group(outcomes) -> dict:
         "place_completion_rate": _ratio(c["place_strict_ok"], c["required_picks"]),
         "attention_pick": _ratio(c["attention_ok_pick"], c["attention_measured_pick"]),
         "attention_place": _ratio(c["attention_ok_place"], c["attention_measured_place"]),
+        # Recovery (lcil eval --recovery on): the same figures on first attempts only, and the
+        # retries used with their kinds (retry, slip, place, grow).
+        "task_completion_first_attempt": _ratio(c["completed_first_attempt"], c["commands"]),
+        "pick_first_attempt": _ratio(c["pick_first_ok"], c["pick_first_attempted"]),
+        "place_first_attempt": _ratio(c["place_first_ok"], c["place_first_attempted"]),
+        "retries": c["retries"],
+        "retry_reasons": dict(retry_reasons),
     }
     metrics["counts"] = dict(c)
     return metrics

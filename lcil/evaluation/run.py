@@ -33,14 +33,14 @@ def _init_worker(policy: str | None, one_thread: bool = True) -> None:
         _CONTROLLER = "expert"
 
 
-def _run_one(job: tuple[int, str, bool, str | None]):
+def _run_one(job: tuple[int, str, bool, str | None, bool]):
     from lcil.evaluation.scoring import CommandOutcome, score_command
 
-    seed, plan_kind, record, perturb = job
+    seed, plan_kind, record, perturb, recovery = job
     scene, command = command_for(seed, plan_kind)
     kind = command.kind  # the group its effect belongs to: sorting or kitting
     try:
-        return score_command(scene, command, _CONTROLLER, record=record, kind=kind, perturb=perturb)
+        return score_command(scene, command, _CONTROLLER, record=record, kind=kind, perturb=perturb, recovery=recovery)
     except Exception as exc:  # one broken scene must not cost the other 599: record it, loudly
         import traceback
 
@@ -78,20 +78,23 @@ def evaluate(
     ray_address: str | None = None,
     commands: str = "thesis",
     perturb: str | None = None,
+    recovery: bool = False,
 ) -> dict:
     """Run every scene, write metrics.json, the report, plots, failure list and videos.
 
     ``commands``: "thesis" (the source's sorting and kitting templates) or "natural"
     (the constructions beyond them, :mod:`lcil.language.natural`). ``perturb``: a
     :mod:`lcil.sim.perturb` kind applied to every command; each scene's events go to
-    ``perturbations.json``.
+    ``perturbations.json``. ``recovery``: the runner's retry states and closed-loop
+    perception; metrics keep their keys (after retries) and add first-attempt figures
+    and the retries used.
     """
     from tqdm import tqdm
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan = natural_plan(scenes, first_seed) if commands == "natural" else scene_plan(scenes, first_seed)
-    jobs = [(seed, kind, False, perturb) for seed, kind in plan]
+    jobs = [(seed, kind, False, perturb, recovery) for seed, kind in plan]
     plan_kind = dict(plan)
     started = time.time()
     outcomes = []
@@ -126,6 +129,7 @@ def evaluate(
     metrics["first_seed"] = first_seed
     metrics["commands"] = commands
     metrics["perturbation"] = perturb
+    metrics["recovery"] = recovery
     if perturb is not None:
         metrics["perturbation_events"] = _event_counts(outcomes)
         log = [{"seed": o.seed, "kind": o.kind, "completed": o.completed, "events": o.perturbations,
@@ -153,7 +157,7 @@ def evaluate(
         from lcil.evaluation.video import write_video
 
         for f in failures[:videos]:
-            o = _run_one((f["seed"], plan_kind[f["seed"]], True, perturb))
+            o = _run_one((f["seed"], plan_kind[f["seed"]], True, perturb, recovery))
             write_video(o, out / "videos" / f"failure-{f['kind']}-{f['seed']}.mp4")
     return metrics
 

@@ -43,6 +43,9 @@ class SubTaskOutcome:
     success_strict: bool | None = None  # place: the cup rests in the right bin at the end
     steps: int = 0
     reason: str | None = None
+    slot: int = 0  # the required sub-task this attempt served (recovery retries one)
+    attempt: int = 0  # 0: the first attempt
+    retry_reason: str | None = None
 
     @property
     def succeeded(self) -> bool:
@@ -66,6 +69,8 @@ class CommandOutcome:
     perturbation: str | None = None  # lcil.sim.perturb kind applied, if any
     perturbations: list[dict] = field(default_factory=list)  # its events: step, sub-task, object, size
     perturbation_checks: list[dict] = field(default_factory=list)  # what it requires of the end state
+    recovery: bool = False
+    attempts: list[SubTaskOutcome] = field(default_factory=list)  # every attempt; subtasks = the last per slot
     frames: list[np.ndarray] = field(default_factory=list)
     frame_labels: list[str] = field(default_factory=list)
 
@@ -82,6 +87,16 @@ class CommandOutcome:
     @property
     def completed_lenient(self) -> bool:
         return self.subtask_generation and len(self.subtasks) == self.expected_subtasks and all(s.success for s in self.subtasks)
+
+    @property
+    def retries(self) -> list[SubTaskOutcome]:
+        return [a for a in self.attempts if a.retry_reason is not None]
+
+    @property
+    def completed_first_attempt(self) -> bool:
+        """Completed with no retry: what the same run without recovery would have scored
+        (a state that failed ended it there)."""
+        return self.completed and not self.retries
 
     def to_dict(self) -> dict:
         """The verdicts, as ``lcil run`` prints them."""
@@ -107,6 +122,7 @@ def score_command(
     kind: str | None = None,
     visual: str = DEFAULT_VISUAL,
     perturb: str | None = None,
+    recovery: bool = False,
 ) -> CommandOutcome:
     """Execute ``command`` in ``scene`` with a controller and score it.
 
@@ -114,12 +130,14 @@ def score_command(
     a function that makes one for the simulated scene (controllers that need
     privileged state, such as the oracle or a test's scripted mistakes).
     ``perturb``: a :mod:`lcil.sim.perturb` kind applied while the command runs (thesis
-    sorting and kitting commands).
+    sorting and kitting commands). ``recovery``: the runner's retry states and
+    closed-loop perception (:func:`lcil.control.runner.run_command`).
     """
     camera = camera or CameraConfig()
     text = command if isinstance(command, str) else command.text
     outcome = CommandOutcome(int(scene.seed or 0), kind or getattr(command, "kind", "command"), text)
     outcome.construction = getattr(command, "construction", None)
+    outcome.recovery = recovery
     perturber, spares = None, ()
     if perturb is not None:
         from lcil.sim.perturb import PerturbError, Perturber, command_facts, spare_color
@@ -145,7 +163,7 @@ def score_command(
             outcome.expected_subtasks = len(truth)
         ctrl = _make_controller(controller, sim)
         scorer.controller = ctrl
-        run = run_command(text, world, ctrl, max_steps=max_steps, watcher=scorer)
+        run = run_command(text, world, ctrl, max_steps=max_steps, watcher=scorer, recovery=recovery)
         outcome.frames, outcome.frame_labels = world.frames, world.frame_labels
         if perturber is not None:
             perturber.finish()
@@ -162,8 +180,13 @@ def score_command(
             outcome.subtask_generation = True
         sim.settle(SETTLE_SECONDS)
         scorer.judge_places()
+        outcome.attempts = list(outcome.subtasks)
+        last = {a.slot: a for a in outcome.attempts}  # judged per attempt, reported per required sub-task
+        outcome.subtasks = [last[k] for k in sorted(last)]
         if perturber is not None:
             outcome.perturbation_checks = perturber.requirements(sim)
+            if perturber.added is not None and perturber.facts.grows:
+                outcome.expected_subtasks += 2  # the command now covers one more cup
         failed = run.sequence.failure
         if failed is not None:
             outcome.failure = f"control: {failed.reason}"
@@ -171,10 +194,14 @@ def score_command(
             outcome.failure = "parser: the sub-tasks differ from the command's expansion"
         if outcome.failure is None and not outcome.completed:
             bad = next((s for s in outcome.subtasks if not s.succeeded), None)
+            unmet = next((c["reason"] for c in outcome.perturbation_checks if not c["ok"]), None)
             if bad is not None:
                 outcome.failure = f"control: {bad.reason or bad.action + ' did not succeed'}"
-            else:  # every sub-task succeeded, but the perturbation's requirement was not met
-                outcome.failure = f"control: {next(c['reason'] for c in outcome.perturbation_checks if not c['ok'])}"
+            elif unmet is not None:  # every sub-task succeeded, but the perturbation's requirement was not met
+                outcome.failure = f"control: {unmet}"
+            else:  # fewer sub-tasks than the command requires (a grown command not followed)
+                outcome.failure = (f"control: {len(outcome.subtasks)} of the {outcome.expected_subtasks} sub-tasks "
+                                   "the command requires were carried out")
     finally:
         sim.close()
     return outcome
@@ -217,7 +244,9 @@ class Scorer:
         """Before the controller starts: which free objects the words fit."""
         step: RunStep = state.subtask
         self._fits = checks.fitting_objects(self.sim, step.type, step.color)
-        self.outcome.subtasks.append(SubTaskOutcome(step.action, step.text))
+        self.outcome.subtasks.append(
+            SubTaskOutcome(step.action, step.text, slot=state.slot, attempt=state.attempt, retry_reason=state.retry_reason)
+        )
         self._release_seen = False
 
     def step(self, state: StateRecord, world: SimWorld) -> None:

@@ -371,6 +371,27 @@ def parse(command: str, scene: list[SceneObject] | dict, model: str = "lcil") ->
     return _expand(clauses(tagged), objects)
 
 
+def can_grow(command: str, model: str = "lcil") -> bool:
+    """Whether the command names its cups by a property rather than a number ("all the red
+    cups", "the rest", "sort the cups by colour"): a cup with that property that appears
+    later is the command's too. A command that does not parse cannot grow."""
+    try:
+        tagged = tag(normalise(command), model)
+        check_words(tagged)
+        parts = clauses(tagged)
+    except ParseError:
+        return False
+    for part in parts:
+        if part.by_color or (part.location is not None and part.location.label == "M"):
+            return True
+        if part.verb is not None and part.verb.words[0] in V.SORT_VERBS:
+            return True
+        for chunk in part.objects:
+            if any(p.count is None and not p.pronoun for p in _phrases(chunk)):
+                return True
+    return False
+
+
 def _expand(parts: list[Clause], scene: list[SceneObject]) -> list[SubTaskSpec]:
     """The clauses' sub-tasks in the order the command states them.
 

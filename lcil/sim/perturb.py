@@ -9,9 +9,10 @@ its observations. Every one is seeded by the scene, and each firing is logged
 - ``slip``: during transport the held cup leaves the hand and comes to rest upright
   on a free spot within 10 cm of the point below the hand.
 - ``bin``: before a place begins, its bin (with the cups in it) moves 3-8 cm.
-- ``add``: during the first place a new cup appears: one the command covers where
-  the command can grow ("all the red cups"), otherwise one it does not name, which
-  must be left alone.
+- ``add``: during the first place, once the cup is let go, a new cup appears: one the
+  command covers where the command can grow ("all the red cups"), otherwise one it
+  does not name, which must be left alone (not where the six-slot object table is
+  full: logged as skipped).
 - ``noise``: Gaussian noise (0.01 rad) on every joint target and a one-step
   actuation delay, throughout.
 
@@ -39,12 +40,13 @@ SHIFT = (0.03, 0.08)  # metres a displaced cup or a moved bin travels
 SLIP_RADIUS = 0.10  # a slipped cup lands within this of the point below the hand
 JOINT_NOISE = 0.01  # rad, standard deviation on every joint target
 SLIDE_STEPS = 4  # control steps a displaced cup takes to slide (a push, not a jump)
-TRIES = 200  # candidate spots drawn before a perturbation gives up (logged as skipped)
+TRIES = 400  # candidate spots drawn before a perturbation gives up (logged as skipped)
 # Steps into a sub-task when a displace (the approach), a slip (transport) or an add fires.
 DISPLACE_AT = (4, 12)
 SLIP_AT = (2, 8)  # the first try; a slip waits for a free spot below the hand while the place lasts
-ADD_AT = (4, 12)
+ADD_AT = (4, 12)  # the earliest step; an add waits until the place has let go of its cup
 LEFT_ALONE = 0.02  # metres an added cup may move and still count as left alone
+ADD_BIN_CLEARANCE = 0.07  # metres between an added cup and every bin's outer wall
 
 
 class PerturbError(ValueError):
@@ -76,17 +78,25 @@ class CommandFacts:
     grows: bool = False  # a phrase says "all": a cup added that fits it must be put away too
     grow_color: str | None = None  # the colour of the growing phrase (None: any colour)
     named_colors: tuple[str, ...] = ()  # cup colours the command names
+    covers_every_cup: bool = False  # "all the cups": no new cup falls outside it
+    uncoloured: bool = False  # a phrase names no colour ("two cups"): any cup fits it
 
 
 def command_facts(command, scene) -> CommandFacts:
     """The facts of a thesis sorting or kitting command (:class:`lcil.scene.commands.Command`)."""
     from lcil.scene.commands import expand
 
+    from lcil.scene.objects import BIN_CAPACITY
+
     actions = tuple(s.action for s in expand(command, scene))
     every = [p for p in command.cups if p.count is None]
+    # It can grow where it names its cups by colour ("all") and its bin has room for one more.
+    room = actions.count("place") + 1 <= BIN_CAPACITY
     return CommandFacts(
-        actions, grows=bool(every), grow_color=every[0].color if every else None,
+        actions, grows=bool(every) and room, grow_color=every[0].color if every else None,
         named_colors=tuple(p.color for p in command.cups if p.color),
+        covers_every_cup=any(p.count is None and p.color is None for p in command.cups),
+        uncoloured=any(p.color is None for p in command.cups),
     )
 
 
@@ -176,7 +186,7 @@ class Perturber:
             sim.move_cup(cup, *xy)
         if self.fired or self.subtask != self.target or self.subtask_step < self.at:
             return
-        if self.subtask_step > self.at and self.kind != "slip":
+        if self.subtask_step > self.at and self.kind not in ("slip", "add"):
             return
         if self.kind == "displace":
             self._displace(sim)
@@ -254,17 +264,29 @@ class Perturber:
         self._skip(f"no free spot 3-8 cm from bin {b}")
 
     def _add(self, sim) -> None:
+        from lcil.scene.object_table import SLOTS
+
+        if checks.held_cup(sim) is not None:
+            return  # the place has not let go yet: try again on the next step
+        if len(sim.free_objects()) >= SLOTS:
+            return self._skip(f"the object table's {SLOTS} slots are full")
+        if not self.facts.grows and self.facts.covers_every_cup:
+            return self._skip("the command covers every cup and its bin has no room for one more")
         color = spare_color("add", self.facts, sim.scene, self.seed)
         far = 0.0
-        if not self.facts.grows:  # not the nearest cup of its kind: leaving it alone is a choice
+        if not self.facts.grows and self.facts.uncoloured:
+            # "one cup" fits any cup: put the new one beyond those the command still wants,
+            # so that leaving it alone is what choosing the nearest cup does.
             far = max((_home_distance(sim.object_state(c).position) for c in sim.scene.cups), default=0.0)
+        bins = [sim.scene.objects[b] for b in sim.scene.bins]
+        # Not right by a bin, where it would look like a cup a place dropped.
         spot = self._spot(sim, lambda: _uniform_table(self.rng), exclude=set(), clear_of_arm=True,
-                          accept=lambda p: _home_distance(p) >= far)
+                          accept=lambda p: _home_distance(p) >= far and all(point_to_bin_distance(p[0], p[1], b) > ADD_BIN_CLEARANCE for b in bins))
         if spot is None:
             return self._skip("no free spot for a new cup")
         self.added = sim.add_cup(color, *spot)
         self.added_at = sim.object_state(self.added).position.copy()
-        self._log(self.added, 0.0, f"a {color} cup appeared at {np.round(spot, 3).tolist()}"
+        self._log(self.added, 0.0, f"a new {color} cup appeared at {np.round(spot, 3).tolist()}"
                   + (" (the command covers it)" if self.facts.grows else " (the command does not cover it)"))
 
     # -- free spots --------------------------------------------------------------------------

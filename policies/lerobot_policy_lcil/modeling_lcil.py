@@ -230,6 +230,7 @@ class LcilPolicy(PreTrainedPolicy):
     def reset(self) -> None:
         """Start of a sub-task: the next call re-reads the instruction, the objects and r_0."""
         self._episode: tuple[Tensor, Tensor, Tensor] | None = None  # e, attention, slot
+        self._table: Tensor | None = None  # the object table e was computed from
         self._start: Tensor | None = None
         self._steps = 0
         self.last_phase: Tensor | None = None
@@ -254,9 +255,15 @@ class LcilPolicy(PreTrainedPolicy):
         """The next action (B, D), recomputing the primitive from the current state."""
         self.eval()
         state = _require(batch, OBS_STATE, (self.state_dim,))
-        if self._episode is None:
+        table = batch.get(OBS_ENV_STATE)
+        if self._episode is None or (table is not None and not torch.equal(table, self._table)):
+            # A new sub-task, or the objects moved (a runner that re-detects during the
+            # sub-task): the target is re-read, the primitive goes on from the current
+            # state, and r_0, the elapsed time and the phase carry on.
             self._episode = self._perceive(batch)
-            self._start = state.clone()
+            self._table = None if table is None else table.clone()
+            if self._start is None:
+                self._start = state.clone()
             self.last_attention, self.selected_slot = self._episode[1], self._episode[2]
         e = self._episode[0]
         tau = torch.full_like(state[:, 0], self._steps / self.config.fps)

@@ -127,7 +127,7 @@ def test_add_of_a_cup_the_command_does_not_cover_must_be_left_alone(monkeypatch)
     outcome, _ = _run(3, "kitting", "add", monkeypatch)  # "put one blue cup and one yellow cup in the yellow bin"
     (event,) = _fired(outcome)
     assert "(the command does not cover it)" in event["detail"]
-    color = event["detail"].split("a ")[1].split(" cup")[0]
+    color = event["detail"].split("a new ")[1].split(" cup")[0]
     assert color not in ("blue", "yellow")
     (req,) = outcome.perturbation_checks
     assert req == {"name": "added cup left alone", "ok": True, "reason": None} and outcome.completed
