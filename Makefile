@@ -44,11 +44,13 @@ record: $(ENV)
 train: $(ENV)
 	$(BIN)/lcil train $(ARGS)
 
-# Evaluate on 600 novel scenes with the checkpoint make train wrote, and the expert
-# oracle on the same scenes.
+# Evaluate on 600 novel scenes with the checkpoint make train wrote: the thesis's
+# open-loop FSM (recovery off, like for like with the thesis) and lcil's best
+# (recovery on), then the expert oracle on the same scenes.
 CHECKPOINT ?= outputs/train/lcil/checkpoints/last/pretrained_model
 eval: $(ENV)
 	$(BIN)/lcil eval --out outputs/eval/lcil --policy $(CHECKPOINT) $(ARGS)
+	$(BIN)/lcil eval --out outputs/eval/lcil-recovery --policy $(CHECKPOINT) --recovery on --videos 0 $(ARGS)
 	$(BIN)/lcil eval --out outputs/eval/expert --expert --videos 0 $(ARGS)
 
 test: $(ENV)

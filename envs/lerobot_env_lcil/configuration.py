@@ -30,6 +30,7 @@ class LcilEnv(EnvConfig):
     object_table: str = "detector"  # or "ground_truth"
     labels: str = "varied"  # instruction wording, as the recorder's --labels
     visual: str = "low"  # the Panda's visual model in the camera, as the recorder's --visual
+    perturb: str | None = None  # a perturbation of lcil.sim.perturb, as lcil eval --perturb
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(8,)),
@@ -70,5 +71,6 @@ class LcilEnv(EnvConfig):
             "object_table": self.object_table,
             "labels": self.labels,
             "visual": self.visual,
+            "perturb": self.perturb,
             "max_episode_steps": self.episode_length,
         }

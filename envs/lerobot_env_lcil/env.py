@@ -6,6 +6,11 @@ before it; the policy then gets the instruction (``task_description``), the
 robot state, the object table (from the detector, or ground truth) and the
 camera. An episode ends when the sub-task succeeds physically, fails for good,
 or runs out of steps.
+
+``perturb`` (one of :data:`lcil.sim.perturb.PERTURBATIONS`) perturbs every episode
+in the simulator, as ``lcil eval --perturb`` does a command: ``displace`` and ``add``
+in picks, ``slip``, ``bin`` and ``add`` in places, ``noise`` in both; ``info``
+carries the events (``perturbations``).
 """
 
 from __future__ import annotations
@@ -36,10 +41,21 @@ class SubTaskEnv(gym.Env):
         labels: str = "varied",
         visual: str = "low",
         render_mode: str = "rgb_array",
+        perturb: str | None = None,
     ):
         if subtask not in ("pick", "place"):
             raise ValueError(f"subtask must be 'pick' or 'place'; got {subtask!r}")
         self.subtask_kind = subtask
+        if perturb is not None:
+            from lcil.sim.perturb import PERTURBATIONS, PerturbError
+
+            if perturb not in PERTURBATIONS:
+                raise PerturbError(f"unknown perturbation {perturb!r}; choose from {', '.join(PERTURBATIONS)}")
+            if (perturb == "displace" and subtask != "pick") or (perturb in ("slip", "bin") and subtask != "place"):
+                raise PerturbError(f"'{perturb}' acts during a {'pick' if perturb == 'displace' else 'place'}: "
+                                   f"use LcilPick-v0 / LcilPlace-v0 accordingly, not a {subtask} env")
+        self.perturb = perturb
+        self.perturber = None
         self.obs_type = obs_type
         self.object_table_source = object_table
         self.render_mode = render_mode
@@ -72,7 +88,8 @@ class SubTaskEnv(gym.Env):
         chosen = indices[int(rng.integers(len(indices)))]
         if self.sim is not None:
             self.sim.close()
-        self.sim = self.settings.table_top(scene)
+        self.perturber, spares = self._perturber(scene_seed, subtasks[chosen], command, scene)
+        self.sim = TableTop(scene, self.settings.camera, self.settings.fps, self.settings.visual, spare_cups=spares)
         pick_index = chosen if self.subtask_kind == "pick" else chosen - 1
         perform(self.sim, subtasks[:pick_index])  # the command so far, done by the expert
         self._table, self._slot_objects = self._object_table()
@@ -85,8 +102,24 @@ class SubTaskEnv(gym.Env):
         self.task = self.current.text
         # Slots the instruction's words fit: what attention should mark (thesis 4.1.3).
         self.target_mask = slot_mask(self._slot_objects, self.current.matches)
+        if self.perturber is not None:
+            self.perturber.start(self.current, self.sim)  # a bin moves here: after the table was taken
         info = {"is_success": False, "scene_seed": scene_seed, "command": command.text, "target_mask": self.target_mask}
         return self._observation(), info
+
+    def _perturber(self, scene_seed: int, current, command, scene):
+        """The episode's perturbation (its one sub-task is the target) and the spare cups it needs."""
+        if self.perturb is None:
+            return None, ()
+        from lcil.sim.perturb import CommandFacts, Perturber, command_facts, spare_color
+
+        whole = command_facts(command, scene)
+        facts = CommandFacts(
+            (current.action,), grows=whole.grows, grow_color=whole.grow_color, named_colors=whole.named_colors,
+            covers_every_cup=whole.covers_every_cup, uncoloured=whole.uncoloured,
+        )
+        spare = spare_color(self.perturb, facts, scene, scene_seed)
+        return Perturber(self.perturb, scene_seed, facts), ((spare,) if spare else ())
 
     def _object_table(self) -> tuple[np.ndarray, list[int | None]]:
         """The flat object table and, per filled slot, the scene object it shows."""
@@ -110,9 +143,16 @@ class SubTaskEnv(gym.Env):
         return obs
 
     def step(self, action):
-        self.sim.step(np.asarray(action, dtype=np.float64).reshape(8))
+        action = np.asarray(action, dtype=np.float64).reshape(8)
+        if self.perturber is not None:
+            action = self.perturber.actuate(action, self.sim)
+        self.sim.step(action)
+        if self.perturber is not None:
+            self.perturber.after_step(self.sim)
         success, failed = self._outcome()
         info = {"is_success": success}
+        if self.perturber is not None:
+            info["perturbations"] = [e.to_dict() for e in self.perturber.events]
         if failed:
             info["failure"] = failed
         return self._observation(), float(success), bool(success or failed), False, info

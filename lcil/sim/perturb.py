@@ -131,6 +131,9 @@ class Perturber:
         self.rng = _rng(self.seed, self.kind)
         picks = [i for i, a in enumerate(self.facts.actions) if a == "pick"]
         places = [i for i, a in enumerate(self.facts.actions) if a == "place"]
+        needs = {"displace": ("pick", picks), "slip": ("place", places), "bin": ("place", places)}
+        if self.kind in needs and not needs[self.kind][1]:
+            raise PerturbError(f"'{self.kind}' acts during a {needs[self.kind][0]}, and there is none to perturb here")
         # Which sub-task (by its position in the true expansion) and at which of its steps.
         if self.kind == "displace":
             self.target, self.at = int(self.rng.choice(picks)), int(self.rng.integers(*DISPLACE_AT))
@@ -138,8 +141,8 @@ class Perturber:
             self.target, self.at = int(self.rng.choice(places)), int(self.rng.integers(*SLIP_AT))
         elif self.kind == "bin":
             self.target, self.at = int(self.rng.choice(places)), 0
-        elif self.kind == "add":
-            self.target, self.at = places[0], int(self.rng.integers(*ADD_AT))
+        elif self.kind == "add":  # the first place; a lone pick (one sub-task) itself
+            self.target, self.at = (places or [0])[0], int(self.rng.integers(*ADD_AT))
         else:
             self.target, self.at = -1, 0
         self.fired = self.kind == "noise"  # noise acts throughout, nothing waits for it
@@ -163,7 +166,7 @@ class Perturber:
         self.subtask += 1
         self.subtask_step = 0
         if subtask.action == "pick":
-            self._words = subtask.color  # the colour the pick names (None: any cup)
+            self._words = _color(subtask)  # the colour the pick names (None: any cup)
         if self.kind == "bin" and not self.fired and self.subtask == self.target and subtask.action == "place":
             self._move_bin(subtask, sim)
 
@@ -250,7 +253,7 @@ class Perturber:
         self._log(cup, float(np.linalg.norm(spot - below)), f"cup {cup} left the hand, landed at {np.round(spot, 3).tolist()}")
 
     def _move_bin(self, subtask, sim) -> None:
-        bins = checks.fitting_objects(sim, "bin", subtask.color)
+        bins = checks.fitting_objects(sim, "bin", _color(subtask))
         if not bins:
             return self._skip("no bin fits the place")
         b = bins[0]
@@ -340,6 +343,12 @@ class Perturber:
             if point_to_bin_distance(q[0], q[1], spec) < MIN_CUP_BIN_CLEARANCE:
                 return False
         return bin_fits(spec, [sim.scene.objects[o] for o in sim.scene.bins if o != b])
+
+
+def _color(subtask) -> str | None:
+    """The colour a sub-task's words name: the runner's steps carry it, the recorder's
+    sub-tasks in their object phrase."""
+    return subtask.color if hasattr(subtask, "color") else subtask.phrase.color
 
 
 def _polar(rng: np.random.Generator, lo: float, hi: float) -> np.ndarray:

@@ -89,3 +89,34 @@ def test_stock_lerobot_eval_loads_an_lcil_checkpoint(tiny_checkpoint, tmp_path):
     info = json.loads((out / "eval_info.json").read_text())
     text = json.dumps(info)
     assert "pc_success" in text
+
+
+def test_the_env_perturbs_its_sub_task_in_the_simulator_and_reports_the_events():
+    from lcil.sim.perturb import PerturbError
+
+    for task, perturb in (("LcilPick-v0", "displace"), ("LcilPlace-v0", "slip"), ("LcilPlace-v0", "bin"), ("LcilPick-v0", "noise")):
+        _, vec = _env(task, perturb=perturb)
+        vec.reset(seed=[3])
+        env = vec.envs[0].unwrapped
+        table = env._table.copy()
+        for action in _expert_actions(vec):
+            obs, reward, terminated, truncated, info = vec.step(action[None])
+            if terminated[0] or truncated[0]:
+                break
+            assert np.array_equal(obs["environment_state"][0], table)  # what the policy is shown is never edited
+        # The vector env resets a finished episode at once: its last info is in final_info.
+        events = (info["final_info"] if "final_info" in info else info)["perturbations"][0]
+        assert events[0]["kind"] == perturb
+        assert [e for e in events if not e["detail"].startswith("skipped")], f"{task} {perturb}: {events}"
+        vec.close()
+    with_info = _env("LcilPick-v0", perturb="noise")[1]
+    with_info.reset(seed=[3])
+    _, _, _, _, info = with_info.step(with_info.envs[0].unwrapped.sim.command[None])
+    assert info["perturbations"][0][0]["kind"] == "noise"
+    with_info.close()
+    try:
+        _env("LcilPick-v0", perturb="slip")
+    except PerturbError as exc:
+        assert "'slip' acts during a place" in str(exc)
+    else:
+        raise AssertionError("a slip in a pick env must be refused")
