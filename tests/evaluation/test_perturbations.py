@@ -213,4 +213,13 @@ def test_lcil_eval_perturb_logs_every_scene_and_refuses_natural_commands(tmp_pat
     assert [e["seed"] for e in log] == sorted(e["seed"] for e in log) and len(log) == 4
     assert all(e["events"] for e in log)
     assert "Perturbation `bin`" in (out / "report.md").read_text()
+    assert metrics["recovery"] is False and metrics["overall"]["retries"] == 0
+
+    rec = tmp_path / "recovered"
+    assert main(["eval", "--out", str(rec), "--expert", "--scenes", "4", "--seed", "2", "--perturb", "displace",
+                 "--recovery", "on", "--videos", "0", "--workers", "1", "--quiet"]) == 0
+    m = json.loads((rec / "metrics.json").read_text())["overall"]
+    assert m["retries"] >= 1 and m["retry_reasons"].get("retry", 0) >= 1
+    assert m["task_completion"] > m["task_completion_first_attempt"]
+    assert 0 <= m["pick_first_attempt"] < m["pick"]
     assert main(["eval", "--out", str(out), "--expert", "--perturb", "slip", "--commands", "natural"]) == 2
