@@ -223,6 +223,9 @@ class Sequencer:
         action_kind = state.subtask.action
         state.status = Status.RUNNING
         observation = world.observe(state.subtask, first=True)
+        if self.recovery is not None and self.recovery.track is not None:
+            self.recovery.track(state)  # step 0: what changed since the last look (a moved bin)
+            observation = world.observe(state.subtask, first=False)
         if self.on_start is not None:
             self.on_start(state, observation)
         try:

@@ -22,19 +22,29 @@ from lcil.sim.table_top import CameraConfig, TableTop
 LookHook = Callable[[np.ndarray, list[int], list[Detection]], None]
 
 # Tracking (recovery on): how far an object may have moved between two looks, in image
-# widths (about 13 cm), the least shift that counts as a move (about 0.6 cm: not box
-# jitter), and the least area a box keeps to be trusted (a box the arm half covers is not).
-TRACK_RADIUS = 0.2
-TRACK_MIN_SHIFT = 0.015
-TRACK_MIN_AREA = 0.8
+# widths (about 9 cm: a displaced cup slides at most 8), the least shift that counts as a move (about 2 cm: not box
+# jitter), and how much a box's width and height may differ to be the same whole object
+# (a box the arm covers part of is not trusted).
+TRACK_RADIUS = 0.13
+TRACK_MIN_SHIFT = 0.03
+TRACK_SIZE = 0.1
 RETREAT_STEPS = 10  # 1 s back home before a retry
 
 def _centre(row: np.ndarray) -> np.ndarray:
     return np.array([(row[1] + row[3]) / 2, (row[2] + row[4]) / 2])
 
 
-def _area(row: np.ndarray) -> float:
-    return float(max(row[3] - row[1], 0.0) * max(row[4] - row[2], 0.0))
+def _nearest(row: np.ndarray, table: np.ndarray, candidates) -> int | None:
+    """The candidate row of ``table`` of ``row``'s class whose box centre is nearest."""
+    same = [j for j in candidates if table[j][0] == row[0]]
+    return min(same, key=lambda j: float(np.hypot(*(_centre(table[j]) - _centre(row)))), default=None)
+
+
+def _same_size(a: np.ndarray, b: np.ndarray) -> bool:
+    """Boxes of the same width and height (within TRACK_SIZE): the whole object seen both
+    times, not one the arm covers part of."""
+    wa, ha, wb, hb = a[3] - a[1], a[4] - a[2], b[3] - b[1], b[4] - b[2]
+    return bool(abs(wa - wb) <= TRACK_SIZE * wb and abs(ha - hb) <= TRACK_SIZE * hb)
 
 
 class SimWorld:
@@ -92,22 +102,24 @@ class SimWorld:
         view of which object is which does not reshuffle."""
         new, new_objects, *_ = self._detect()
         moved = False
-        taken: set[int] = set()
-        for k, row in enumerate(self.table):
-            if row[0] == 0 or (kinds is not None and int(row[0]) not in kinds):
+        rows = [k for k, row in enumerate(self.table) if row[0] and (kinds is None or int(row[0]) in kinds)]
+        for k in rows:
+            row = self.table[k]
+            best = _nearest(row, new, range(len(new)))
+            # Mutual nearest of its class: with two red cups, the arm hiding one must not
+            # hand its row the other one's place.
+            if best is None or _nearest(new[best], self.table, rows) != k:
                 continue
-            best, dist = None, TRACK_RADIUS
-            for j, other in enumerate(new):
-                if j in taken or other[0] != row[0]:
-                    continue
-                d = float(np.hypot(*(_centre(other) - _centre(row))))
-                if d < dist:
-                    best, dist = j, d
-            if best is None or _area(new[best]) < TRACK_MIN_AREA * _area(row) or dist < TRACK_MIN_SHIFT:
+            dist = float(np.hypot(*(_centre(new[best]) - _centre(row))))
+            if dist < TRACK_MIN_SHIFT or dist > TRACK_RADIUS or not _same_size(new[best], row):
                 continue
-            taken.add(best)
+            # The object moved as a whole: shift its box and action point by the box's move
+            # (the detector's own point for a bin, its next free slot, changes as a cup is
+            # lowered into it; the move is what the new look adds).
+            delta = _centre(new[best]) - _centre(row)
             self.table = self.table.copy()
-            self.table[k] = new[best]
+            self.table[k, [1, 3, 5]] += delta[0]
+            self.table[k, [2, 4, 6]] += delta[1]
             if k < len(self.slot_objects) and best < len(new_objects):
                 self.slot_objects[k] = new_objects[best]
             moved = True
