@@ -19,7 +19,7 @@ export HF_HUB_OFFLINE := 1
 # Headless rendering on the CPU (Mesa EGL); MUJOCO_GL=osmesa is the fallback.
 export MUJOCO_GL ?= egl
 
-.PHONY: record test bench train eval venv clean-venv
+.PHONY: record test bench bench-perturb train eval venv clean-venv
 
 venv: $(ENV)
 
@@ -59,6 +59,11 @@ test: $(ENV)
 # Benchmarks; results and the machine that produced them go into BENCHMARKS.md.
 bench: $(ENV)
 	$(BIN)/lcil bench record --episodes 100 $(ARGS)
+
+# The perturbation table (README, BENCHMARKS.md): every perturbation x (lcil and the
+# expert oracle, recovery off and on) on the same 600 scenes; finished cells are kept.
+bench-perturb: $(ENV)
+	$(BIN)/lcil bench perturb --out outputs/eval/perturb --policy $(CHECKPOINT) $(ARGS)
 
 clean-venv:
 	rm -rf $(VENV)

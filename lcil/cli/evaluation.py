@@ -6,7 +6,7 @@ import os
 import sys
 from pathlib import Path
 
-from lcil.cli.common import UsageError, check_controller
+from lcil.cli.common import UsageError, check_controller, require_checkpoint
 from lcil.sim.perturb import PERTURBATIONS
 
 RUN_SEED_SEARCH = 5000
@@ -126,5 +126,60 @@ def register(sub) -> None:
     rn.set_defaults(func=cmd_run)
 
 
+def cmd_bench_perturb(args) -> int:
+    """Every perturbation (and the unperturbed world) x runner, as ``lcil eval`` runs in
+    ``<out>/<perturbation>/<runner>/``; finished cells are kept (the sweep resumes), and
+    the table goes to ``<out>/table.md``."""
+    from lcil.evaluation import perturb_table as pt
+    from lcil.evaluation.metrics import headline
+    from lcil.evaluation.run import evaluate
+
+    names = tuple(args.runners.split(","))
+    for name in names:
+        try:
+            pt.runner(name)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from exc
+    if any(not pt.runner(n).expert for n in names) and not args.policy:
+        raise UsageError("the lcil runners need --policy (a pretrained_model folder); or pass --runners expert,expert-recovery")
+    if args.policy:
+        require_checkpoint(args.policy, "--policy")
+    rows = tuple(args.perturbations.split(","))
+    unknown = [p for p in rows if p not in pt.ROWS]
+    if unknown:
+        raise UsageError(f"unknown perturbation {unknown[0]!r}; choose from {', '.join(pt.ROWS)}")
+    if args.scenes < 2:
+        raise UsageError(f"--scenes must be at least 2 (half sorting, half kitting); got {args.scenes}")
+    out = Path(args.out)
+    for p in rows:
+        for name in names:
+            r = pt.runner(name)
+            controller = "expert" if r.expert else str(args.policy)
+            if pt.done(out, p, name, args.scenes, args.seed, controller):
+                continue
+            metrics = evaluate(
+                pt.cell_dir(out, p, name), scenes=args.scenes, first_seed=args.seed,
+                policy=None if r.expert else args.policy, workers=args.workers, videos=0,
+                progress=not args.quiet, perturb=None if p == "none" else p, recovery=r.recovery,
+            )
+            print(f"{p} / {name}: {headline(metrics)}", file=sys.stderr)
+    text = pt.table(out, names)
+    (out / "table.md").write_text(text)
+    print(text)
+    return 0
+
+
 def register_bench(bench_sub) -> None:
-    """No benchmark of its own: ``lcil eval`` is the benchmark."""
+    """``lcil eval`` is the benchmark of one world; ``perturb`` sweeps the perturbations."""
+    from lcil.evaluation.perturb_table import ROWS, RUNNER_NAMES
+
+    bp = bench_sub.add_parser("perturb", help="the perturbation table: every perturbation x runner on the same scenes")
+    bp.add_argument("--out", default="outputs/eval/perturb", help="sweep folder (one lcil eval run per cell)")
+    bp.add_argument("--policy", default=None, help="lcil checkpoint (pretrained_model folder)")
+    bp.add_argument("--scenes", type=int, default=600, help="scenes per cell, half sorting, half kitting (default 600)")
+    bp.add_argument("--seed", type=int, default=0, help="first evaluation scene seed")
+    bp.add_argument("--perturbations", default=",".join(ROWS), help=f"comma-separated, from {', '.join(ROWS)}")
+    bp.add_argument("--runners", default=",".join(RUNNER_NAMES), help=f"comma-separated, from {', '.join(RUNNER_NAMES)}")
+    bp.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    bp.add_argument("--quiet", action="store_true")
+    bp.set_defaults(func=cmd_bench_perturb)

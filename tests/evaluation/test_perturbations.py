@@ -223,3 +223,38 @@ def test_lcil_eval_perturb_logs_every_scene_and_refuses_natural_commands(tmp_pat
     assert m["task_completion"] > m["task_completion_first_attempt"]
     assert 0 <= m["pick_first_attempt"] < m["pick"]
     assert main(["eval", "--out", str(out), "--expert", "--perturb", "slip", "--commands", "natural"]) == 2
+
+
+def test_lcil_bench_perturb_sweeps_cells_resumes_and_tabulates(tmp_path, capsys):
+    from lcil.cli import main
+
+    out = tmp_path / "sweep"
+    argv = ["bench", "perturb", "--out", str(out), "--runners", "expert,expert-recovery",
+            "--perturbations", "none,bin", "--scenes", "2", "--workers", "1", "--quiet"]
+    assert main(argv) == 0
+    cells = {(p, r): json.loads((out / p / r / "metrics.json").read_text())
+             for p in ("none", "bin") for r in ("expert", "expert-recovery")}
+    assert cells["bin", "expert"]["perturbation"] == "bin" and cells["none", "expert"]["perturbation"] is None
+    assert cells["bin", "expert-recovery"]["recovery"] is True and cells["bin", "expert"]["recovery"] is False
+    lines = (out / "table.md").read_text().splitlines()
+    assert lines[0].startswith("| perturbation | fired / skipped | expert oracle, no recovery | expert oracle, recovery |")
+    rows = {line.split(" | ")[0].strip("| "): line for line in lines[2:]}
+    assert set(rows) == {"none", "bin"}
+    for (p, r), m in cells.items():  # each cell shows its run's own strict task completion
+        cell = rows[p].split(" | ")[2 if r == "expert" else 3]
+        assert cell.startswith(f"**{m['overall']['task_completion']:.3f}**")
+        assert ("retries" in cell) == (r == "expert-recovery")
+    fired = cells["bin", "expert"]["perturbation_events"]
+    assert rows["bin"].split(" | ")[1] == f"{fired['fired']} / {fired['skipped']}"
+
+    # A second run keeps the finished cells and adds only the new one.
+    stamps = {k: (out / k[0] / k[1] / "metrics.json").stat().st_mtime_ns for k in cells}
+    assert main(argv[:-6] + ["none,bin,noise", "--scenes", "2", "--workers", "1", "--quiet"]) == 0
+    assert all((out / p / r / "metrics.json").stat().st_mtime_ns == t for (p, r), t in stamps.items())
+    assert (out / "noise" / "expert" / "metrics.json").exists()
+    assert "| noise |" in capsys.readouterr().out
+
+    assert main(["bench", "perturb", "--out", str(out), "--runners", "expert,robot"]) == 2
+    assert main(["bench", "perturb", "--out", str(out), "--perturbations", "shove", "--runners", "expert"]) == 2
+    assert main(["bench", "perturb", "--out", str(out)]) == 2  # the lcil runners need a checkpoint
+    assert "need --policy" in capsys.readouterr().err
