@@ -36,6 +36,7 @@ def cmd_eval(args) -> int:
         commands=args.commands,
         perturb=args.perturb,
         recovery=args.recovery == "on",
+        on_move=args.on_move,
     )
     print(f"{headline(metrics)}; report in {args.out}/report.md")
     return 0
@@ -112,6 +113,12 @@ def register(sub) -> None:
         "place whose cup missed the bin and re-expands a command that can grow (metrics add first-attempt figures "
         "and the retries); off (default): the thesis's open-loop FSM",
     )
+    ev.add_argument(
+        "--on-move", default="restart", choices=("restart", "follow"),
+        help="with --recovery on, when a cup the pick may be going for is seen to move during the approach: restart "
+        "(default: stop, back home, pick again from a fresh look) or follow (the policy gets the updated table and "
+        "the primitive goes on from the current state)",
+    )
     ev.add_argument("--backend", default="local", choices=("local", "ray"))
     ev.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
     ev.set_defaults(func=cmd_eval)
@@ -155,12 +162,13 @@ def cmd_bench_perturb(args) -> int:
         for name in names:
             r = pt.runner(name)
             controller = "expert" if r.expert else str(args.policy)
-            if pt.done(out, p, name, args.scenes, args.seed, controller):
+            if pt.done(out, p, name, args.scenes, args.seed, controller, args.on_move if r.recovery else None):
                 continue
             metrics = evaluate(
                 pt.cell_dir(out, p, name), scenes=args.scenes, first_seed=args.seed,
                 policy=None if r.expert else args.policy, workers=args.workers, videos=0,
                 progress=not args.quiet, perturb=None if p == "none" else p, recovery=r.recovery,
+                on_move=args.on_move,
             )
             print(f"{p} / {name}: {headline(metrics)}", file=sys.stderr)
     text = pt.table(out, names)
@@ -180,6 +188,7 @@ def register_bench(bench_sub) -> None:
     bp.add_argument("--seed", type=int, default=0, help="first evaluation scene seed")
     bp.add_argument("--perturbations", default=",".join(ROWS), help=f"comma-separated, from {', '.join(ROWS)}")
     bp.add_argument("--runners", default=",".join(RUNNER_NAMES), help=f"comma-separated, from {', '.join(RUNNER_NAMES)}")
+    bp.add_argument("--on-move", default="restart", choices=("restart", "follow"), help="as for lcil eval")
     bp.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     bp.add_argument("--quiet", action="store_true")
     bp.set_defaults(func=cmd_bench_perturb)

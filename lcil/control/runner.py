@@ -30,6 +30,12 @@ from lcil.scene.objects import class_id
 TRACK_EVERY = 2  # steps between looks while a state runs (recovery on)
 MISSED_RADIUS = 0.08  # image widths (about 5 cm): a cup this close to its bin's box was dropped there
 MISSED_SAME = 0.03  # image widths (about 2 cm): a cup this close to where one lay before is that one
+# What a pick does when a cup its words fit is seen to move during the approach:
+# "restart" fails the state so that it starts again from home with a fresh look (the
+# start every demonstration had); "follow" hands the policy the updated table and
+# lets the primitive go on from the current state. Measured in BENCHMARKS.md
+# (displace): restart is the default.
+ON_MOVE = ("restart", "follow")
 
 
 def _classes(obj_type: str) -> tuple[int, ...]:
@@ -76,6 +82,7 @@ def run_command(
     max_steps: int = DEFAULT_MAX_STEPS,
     watcher: Watcher | None = None,
     recovery: bool = False,
+    on_move: str = "restart",
 ) -> RunResult:
     """Parse ``text`` against the world as the camera shows it, then run its sub-tasks.
 
@@ -84,8 +91,11 @@ def run_command(
     ``TRACK_EVERY`` steps while the hand is open and follows the cups, within a place
     it follows the bins; after a place it checks the cup is no longer seen outside the
     bins; a command that names its cups by a property is re-expanded from a fresh look
-    before it is declared done.
+    before it is declared done. ``on_move`` (see ``ON_MOVE``): what a pick does when
+    its cup is seen to move during the approach.
     """
+    if on_move not in ON_MOVE:
+        raise ValueError(f"on_move must be one of {', '.join(ON_MOVE)}; got {on_move!r}")
     world.look()
     try:
         parsed = parse(text, world.scene_objects())
@@ -93,7 +103,7 @@ def run_command(
         return RunResult(None, None, exc)
     steps = [_step(s) for s in parsed]
     hooks = {} if watcher is None else {"on_start": watcher.start, "on_step": watcher.step, "on_end": watcher.end}
-    rec = _recovery(text, world, hooks) if recovery else None
+    rec = _recovery(text, world, hooks, restart=on_move == "restart") if recovery else None
     sequence = Sequencer(steps, controller, max_steps=max_steps, recovery=rec, **hooks).run(world)
     return RunResult(steps, sequence, grown=sequence_growth(sequence, steps))
 
@@ -108,7 +118,7 @@ def sequence_growth(sequence: SequenceResult, steps: list[RunStep]) -> list[RunS
     return [seen[k] for k in sorted(seen) if k >= len(steps)]
 
 
-def _recovery(text: str, world: SimWorld, hooks: dict) -> Recovery:
+def _recovery(text: str, world: SimWorld, hooks: dict, restart: bool) -> Recovery:
     """The runner's side of recovery: what it sees, not what the simulator knows."""
     at_pick: dict[int, list[tuple[float, float]]] = {}  # pick state -> where its kind of cup lay at its start
     start = hooks.get("on_start")
@@ -144,13 +154,16 @@ def _recovery(text: str, world: SimWorld, hooks: dict) -> Recovery:
         except ParseError:  # nothing (more) to do
             return []
 
-    def track(state: StateRecord) -> None:
+    def track(state: StateRecord) -> str | None:
         if state.steps % TRACK_EVERY:
-            return
+            return None
         if state.subtask.action == "pick" and world.gripper_opening() > HELD_OPENING[1]:  # before the grasp
-            world.track(kinds=CUP_CLASSES)
+            moved = world.track(kinds=CUP_CLASSES)
+            if restart and any(_is(world.table[k], "cup", state.subtask.color) for k in moved):
+                return "pick: a cup it may be going for moved during the approach"
         elif state.subtask.action == "place":
             world.track(kinds=BIN_CLASSES)
+        return None
 
     return Recovery(place_missed=place_missed, grow=grow, track=track, retreat=world.retreat)
 

@@ -9,7 +9,8 @@ the task with the reason recorded. The machine never waits without a bound.
 
 With ``recovery`` (:class:`Recovery`) the machine also has failure and retry
 states, each bounded: a pick that ends without the cup is tried again (up to
-``MAX_RETRIES``); a cup that leaves the hand during a place sends the machine back
+``MAX_RETRIES``); a state whose target is seen to move (``Recovery.track`` says so)
+stops and starts again (up to ``MAX_RESTARTS``, a budget of its own); a cup that leaves the hand during a place sends the machine back
 to a pick of it, then the place; a place after which the cup is still seen outside
 the bins is tried once more (pick and place); and before the command is declared
 done, ``grow`` may add sub-tasks for objects that appeared ("all the red cups").
@@ -35,6 +36,7 @@ DEFAULT_MAX_STEPS = 150  # 15 s at 10 fps; the expert's sub-tasks take 3-6 s
 MAX_RETRIES = 2  # extra attempts a sub-task gets (recovery on)
 MAX_PLACE_RETRIES = 1  # a place whose cup missed the bin is tried once more
 MAX_GROWTHS = 2  # times a command may grow before it is declared done
+MAX_RESTARTS = 2  # a pick restarted because its cup moved (its own budget: not the pick's fault)
 
 
 class ControllerError(RuntimeError):
@@ -83,6 +85,7 @@ class StateRecord:
     attempt: int = 0  # 0: the first attempt at that sub-task
     retry_reason: str | None = None  # why this attempt was made (None: the first)
     slipped: bool = False  # a place during which the cup left the hand
+    moved: bool = False  # stopped because what it acts on moved (``Recovery.track``)
 
 
 @dataclass
@@ -118,12 +121,14 @@ class Recovery:
     ``place_missed(pick_state, place_state)``: after a place, True when the cup is still
     seen outside the bins (the world looks again). ``grow()``: sub-tasks to add before
     the command is declared done (an empty list: none). ``track(state)``: called on
-    every step of a state; the world may re-detect and update the controller's view.
+    every step of a state; the world may re-detect and update the controller's view, and
+    a reason it returns (the target moved away from where the state is heading) fails
+    the state now, so that its retry starts afresh.
     """
 
     place_missed: Callable[[StateRecord, StateRecord], bool] | None = None
     grow: Callable[[], list] | None = None
-    track: Callable[[StateRecord], None] | None = None
+    track: Callable[[StateRecord], str | None] | None = None
     retreat: Callable[[], int] | None = None  # before a retry: back home (returns the steps it took)
 
 
@@ -159,6 +164,7 @@ class Sequencer:
         queue: list[tuple[int, int, str | None]] = [(k, 0, None) for k in range(len(self.plan))]  # slot, attempt, why
         attempts = [0] * len(self.plan)
         place_retries = [0] * len(self.plan)
+        restarts = [0] * len(self.plan)
         growths = 0
         last_pick: dict[int, StateRecord] = {}  # place slot -> the pick state before it
         while queue:
@@ -194,15 +200,21 @@ class Sequencer:
                         self.plan += added
                         attempts += [0] * len(added)
                         place_retries += [0] * len(added)
+                        restarts += [0] * len(added)
                         queue += [(start + k, 0, "grow: the command covers objects that appeared") for k in range(len(added))]
                 continue
             if r is None:
                 break
-            if state.subtask.action == "pick" and attempts[slot] < MAX_RETRIES:
+            if state.moved and restarts[slot] < MAX_RESTARTS:
+                restarts[slot] += 1
+                attempts[slot] += 1
+                queue.insert(0, (slot, attempts[slot], f"moved: {state.reason}"))
+                continue
+            if state.subtask.action == "pick" and attempts[slot] - restarts[slot] < MAX_RETRIES:
                 attempts[slot] += 1
                 queue.insert(0, (slot, attempts[slot], f"retry: {state.reason}"))
                 continue
-            if state.subtask.action == "place" and state.slipped and pick_slot is not None and attempts[pick_slot] < MAX_RETRIES:
+            if state.subtask.action == "place" and state.slipped and pick_slot is not None and attempts[pick_slot] - restarts[pick_slot] < MAX_RETRIES:
                 attempts[pick_slot] += 1
                 attempts[slot] += 1
                 why = "slip: the cup left the hand; pick it again"
@@ -248,7 +260,10 @@ class Sequencer:
                 state.reason = "place: the cup left the hand during transport"
                 return
             if self.recovery is not None and self.recovery.track is not None:
-                self.recovery.track(state)
+                lost = self.recovery.track(state)
+                if lost:  # the world changed under the state: it stops now and starts again
+                    state.status, state.reason, state.moved = Status.FAILED, lost, True
+                    return
             if phase >= DONE_PHASE:
                 if gripper_agrees(action_kind, opening):
                     state.status = Status.DONE

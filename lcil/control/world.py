@@ -91,9 +91,9 @@ class SimWorld:
         table, detections = self.detector.object_table(self.sim.render())
         return table, [match_detection(d, truth, truth_objects) for d in detections], truth, truth_objects, detections
 
-    def track(self, kinds: tuple[int, ...] | None = None) -> bool:
+    def track(self, kinds: tuple[int, ...] | None = None) -> list[int]:
         """Closed-loop perception within a sub-task: look again and move each known object
-        to where it is seen now; True when something moved.
+        to where it is seen now; returns the slots that moved (empty: none).
 
         An object is matched to the nearest new detection of its own class within
         ``TRACK_RADIUS``; one not seen (the arm hides it), or seen smaller than it was (the
@@ -101,7 +101,7 @@ class SimWorld:
         ``kinds`` are followed (None: all). Slots stay as they are, so the controller's
         view of which object is which does not reshuffle."""
         new, new_objects, *_ = self._detect()
-        moved = False
+        moved: list[int] = []
         rows = [k for k, row in enumerate(self.table) if row[0] and (kinds is None or int(row[0]) in kinds)]
         for k in rows:
             row = self.table[k]
@@ -122,7 +122,7 @@ class SimWorld:
             self.table[k, [2, 4, 6]] += delta[1]
             if k < len(self.slot_objects) and best < len(new_objects):
                 self.slot_objects[k] = new_objects[best]
-            moved = True
+            moved.append(k)
         return moved
 
     def retreat(self, steps: int = RETREAT_STEPS) -> int:

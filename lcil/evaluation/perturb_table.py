@@ -46,13 +46,16 @@ def cell_dir(root: Path, perturbation: str, name: str) -> Path:
     return Path(root) / perturbation / name
 
 
-def done(root: Path, perturbation: str, name: str, scenes: int, first_seed: int, controller: str) -> bool:
-    """A finished run of this cell with the same scenes and controller (a sweep resumes)."""
+def done(root: Path, perturbation: str, name: str, scenes: int, first_seed: int, controller: str,
+         on_move: str | None = None) -> bool:
+    """A finished run of this cell with the same scenes, controller and (recovery on) the
+    same ``on_move`` (a sweep resumes)."""
     path = cell_dir(root, perturbation, name) / "metrics.json"
     if not path.exists():
         return False
     m = json.loads(path.read_text())
-    return m.get("scenes") == scenes and m.get("first_seed") == first_seed and m.get("controller") == controller
+    same = m.get("scenes") == scenes and m.get("first_seed") == first_seed and m.get("controller") == controller
+    return same and (on_move is None or m.get("on_move") == on_move)
 
 
 def _top_failure(failures: dict[str, int]) -> str:

@@ -33,14 +33,15 @@ def _init_worker(policy: str | None, one_thread: bool = True) -> None:
         _CONTROLLER = "expert"
 
 
-def _run_one(job: tuple[int, str, bool, str | None, bool]):
+def _run_one(job: tuple[int, str, bool, str | None, bool, str]):
     from lcil.evaluation.scoring import CommandOutcome, score_command
 
-    seed, plan_kind, record, perturb, recovery = job
+    seed, plan_kind, record, perturb, recovery, on_move = job
     scene, command = command_for(seed, plan_kind)
     kind = command.kind  # the group its effect belongs to: sorting or kitting
     try:
-        return score_command(scene, command, _CONTROLLER, record=record, kind=kind, perturb=perturb, recovery=recovery)
+        return score_command(scene, command, _CONTROLLER, record=record, kind=kind, perturb=perturb, recovery=recovery,
+                             on_move=on_move)
     except Exception as exc:  # one broken scene must not cost the other 599: record it, loudly
         import traceback
 
@@ -79,6 +80,7 @@ def evaluate(
     commands: str = "thesis",
     perturb: str | None = None,
     recovery: bool = False,
+    on_move: str = "restart",
 ) -> dict:
     """Run every scene, write metrics.json, the report, plots, failure list and videos.
 
@@ -87,14 +89,15 @@ def evaluate(
     :mod:`lcil.sim.perturb` kind applied to every command; each scene's events go to
     ``perturbations.json``. ``recovery``: the runner's retry states and closed-loop
     perception; metrics keep their keys (after retries) and add first-attempt figures
-    and the retries used.
+    and the retries used; ``on_move`` (:data:`lcil.control.runner.ON_MOVE`): what a pick
+    does when its cup is seen to move.
     """
     from tqdm import tqdm
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan = natural_plan(scenes, first_seed) if commands == "natural" else scene_plan(scenes, first_seed)
-    jobs = [(seed, kind, False, perturb, recovery) for seed, kind in plan]
+    jobs = [(seed, kind, False, perturb, recovery, on_move) for seed, kind in plan]
     plan_kind = dict(plan)
     started = time.time()
     outcomes = []
@@ -130,6 +133,8 @@ def evaluate(
     metrics["commands"] = commands
     metrics["perturbation"] = perturb
     metrics["recovery"] = recovery
+    if recovery:
+        metrics["on_move"] = on_move
     if perturb is not None:
         metrics["perturbation_events"] = _event_counts(outcomes)
         log = [{"seed": o.seed, "kind": o.kind, "completed": o.completed, "events": o.perturbations,
@@ -157,7 +162,7 @@ def evaluate(
         from lcil.evaluation.video import write_video
 
         for f in failures[:videos]:
-            o = _run_one((f["seed"], plan_kind[f["seed"]], True, perturb, recovery))
+            o = _run_one((f["seed"], plan_kind[f["seed"]], True, perturb, recovery, on_move))
             write_video(o, out / "videos" / f"failure-{f['kind']}-{f['seed']}.mp4")
     return metrics
 

@@ -123,6 +123,7 @@ def score_command(
     visual: str = DEFAULT_VISUAL,
     perturb: str | None = None,
     recovery: bool = False,
+    on_move: str = "restart",
 ) -> CommandOutcome:
     """Execute ``command`` in ``scene`` with a controller and score it.
 
@@ -131,7 +132,7 @@ def score_command(
     privileged state, such as the oracle or a test's scripted mistakes).
     ``perturb``: a :mod:`lcil.sim.perturb` kind applied while the command runs (thesis
     sorting and kitting commands). ``recovery``: the runner's retry states and
-    closed-loop perception (:func:`lcil.control.runner.run_command`).
+    closed-loop perception (:func:`lcil.control.runner.run_command`, as ``on_move``).
     """
     camera = camera or CameraConfig()
     text = command if isinstance(command, str) else command.text
@@ -163,7 +164,7 @@ def score_command(
             outcome.expected_subtasks = len(truth)
         ctrl = _make_controller(controller, sim)
         scorer.controller = ctrl
-        run = run_command(text, world, ctrl, max_steps=max_steps, watcher=scorer, recovery=recovery)
+        run = run_command(text, world, ctrl, max_steps=max_steps, watcher=scorer, recovery=recovery, on_move=on_move)
         outcome.frames, outcome.frame_labels = world.frames, world.frame_labels
         if perturber is not None:
             perturber.finish()

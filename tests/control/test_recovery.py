@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from lcil.control.sequencer import MAX_GROWTHS, MAX_RETRIES, Recovery, Sequencer, Status
+from lcil.control.runner import TRACK_EVERY
+from lcil.control.sequencer import MAX_GROWTHS, MAX_RESTARTS, MAX_RETRIES, Recovery, Sequencer, Status
 from lcil.evaluation.scenes import command_for
 from lcil.evaluation.scoring import score_command
 
@@ -75,6 +76,31 @@ def test_retries_are_bounded():
     assert result.states[-1].status is Status.PENDING  # the place never ran
 
 
+def test_a_moved_target_restarts_the_state_on_a_budget_of_its_own():
+    # Every look during a pick's first steps says its cup moved: the pick is stopped and
+    # started again MAX_RESTARTS times, then it runs to its end, which fails twice (Flaky)
+    # and gets its MAX_RETRIES as if nothing had moved.
+    moved = lambda state: "pick: it moved" if state.subtask.action == "pick" and state.steps == 2 else None  # noqa: E731
+    restarts = []
+
+    def track(state):
+        if moved(state) and len(restarts) < 99:
+            restarts.append(state.attempt)
+            return moved(state)
+        return None
+
+    limited = Recovery(track=lambda s: track(s) if len(restarts) < MAX_RESTARTS else None)
+    result = Sequencer([Step("pick"), Step("place")], Flaky(fail=MAX_RESTARTS + 1), max_steps=10, recovery=limited).run(FakeWorld())
+    reasons = [s.retry_reason for s in result.states]
+    assert reasons[: MAX_RESTARTS + 1] == [None] + ["moved: pick: it moved"] * MAX_RESTARTS
+    assert all(s.moved and s.steps == 2 for s in result.states[:MAX_RESTARTS])
+    assert result.completed and [s.attempt for s in result.states if s.slot == 0] == list(range(MAX_RESTARTS + MAX_RETRIES))
+
+    endless = Sequencer([Step("pick"), Step("place")], Flaky(), max_steps=10, recovery=Recovery(track=moved)).run(FakeWorld())
+    assert sum(s.moved for s in endless.states) == MAX_RESTARTS + MAX_RETRIES + 1  # bounded, then it gives up
+    assert not endless.completed and endless.failure.reason == "pick: it moved"
+
+
 def test_without_recovery_a_failure_ends_the_command():
     result = Sequencer([Step("pick"), Step("place")], Flaky(fail=1), max_steps=10).run(FakeWorld())
     assert [s.status for s in result.states] == [Status.FAILED, Status.PENDING] and not result.retries
@@ -110,17 +136,29 @@ def test_a_missed_place_is_tried_once_more_and_a_command_grows_a_bounded_number_
 # -- in the simulator: each recovery path on a seeded scene ------------------------------------
 
 
-def _score(seed, kind, perturb, recovery=True):
+def _score(seed, kind, perturb, recovery=True, on_move="restart"):
     scene, command = command_for(seed, kind)
-    return score_command(scene, command, "expert", perturb=perturb, kind=command.kind, recovery=recovery)
+    return score_command(scene, command, "expert", perturb=perturb, kind=command.kind, recovery=recovery, on_move=on_move)
 
 
 def test_a_displaced_cup_costs_a_retried_pick_that_then_succeeds():
-    off, on = _score(2, "sorting", "displace", recovery=False), _score(2, "sorting", "displace")
+    # on_move="follow": the oracle's plan does not follow the table, so its pick closes on
+    # nothing where the cup was, and the retry from home (a fresh look) gets it.
+    off, on = _score(2, "sorting", "displace", recovery=False), _score(2, "sorting", "displace", on_move="follow")
     assert not off.completed and on.completed
     first, retry = on.attempts[0], on.attempts[1]
     assert first.action == retry.action == "pick" and not first.success and retry.success
     assert retry.retry_reason.startswith("retry: pick:") and not on.completed_first_attempt
+
+
+def test_a_cup_seen_moving_during_the_approach_restarts_the_pick_from_home():
+    on = _score(2, "sorting", "displace")  # on_move="restart", the default
+    assert on.completed and not on.completed_first_attempt
+    first, again = on.attempts[0], on.attempts[1]
+    assert first.action == again.action == "pick" and not first.success and again.success
+    assert again.retry_reason == "moved: pick: a cup it may be going for moved during the approach"
+    fired = on.perturbations[0]["step"]
+    assert fired < first.steps <= fired + 2 * TRACK_EVERY + 1  # stopped at the next looks, not at the end of the pick
 
 
 def test_a_slipped_cup_is_picked_again_and_put_away():
