@@ -23,13 +23,14 @@ from lcil.control.sequencer import (
     Sequencer,
     StateRecord,
 )
-from lcil.control.world import SimWorld
+from lcil.control.world import SimWorld, xy_from_pixels
 from lcil.language.parser import ParseError, can_grow, parse
 from lcil.scene.objects import class_id
 
 TRACK_EVERY = 2  # steps between looks while a state runs (recovery on)
 MISSED_RADIUS = 0.08  # image widths (about 5 cm): a cup this close to its bin's box was dropped there
 MISSED_SAME = 0.03  # image widths (about 2 cm): a cup this close to where one lay before is that one
+MISSED_HAND = 0.08  # metres: a cup the hand dropped lies this close below where it let go
 # What a pick does when a cup its words fit is seen to move during the approach:
 # "restart" fails the state so that it starts again from home with a fresh look (the
 # start every demonstration had); "follow" hands the policy the updated table and
@@ -131,17 +132,20 @@ def _recovery(text: str, world: SimWorld, hooks: dict, restart: bool) -> Recover
 
     hooks["on_start"] = on_start
     def place_missed(pick: StateRecord, place: StateRecord) -> bool:
-        """A cup of the picked kind is seen right by the bin where none lay when the pick
-        began: the place dropped it there (a cup that tipped over inside the walls is the
-        bin's; a cup that was there before is not this place's)."""
+        """A cup of the picked kind is seen right by the bin, and below where the hand let
+        go, where none lay when the pick began: the place dropped it there (a cup that
+        tipped over inside the walls is the bin's; a cup that was there before is not this
+        place's, nor is one that appeared away from the hand)."""
         bins = [row for row in world.table if _is(row, "bin", place.subtask.color)]
         before = at_pick.get(pick.index, [])
+        hand = world.sim.tcp_position()[:2]  # the arm's own kinematics: where it let go
         for row in world.fresh_table():
             if not _is(row, "cup", pick.subtask.color):
                 continue
             c = _centre(row)
             new = all(np.hypot(c[0] - p[0], c[1] - p[1]) > MISSED_SAME for p in before)
-            if new and any(_box_distance(c, b) < MISSED_RADIUS for b in bins):
+            below = np.hypot(*(np.asarray(xy_from_pixels(*c, world.sim.camera)) - hand)) < MISSED_HAND
+            if new and below and any(_box_distance(c, b) < MISSED_RADIUS for b in bins):
                 return True
         return False
 

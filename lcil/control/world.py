@@ -176,11 +176,11 @@ def scene_objects(table: np.ndarray, camera: CameraConfig) -> list[SceneObject]:
         if decoded is None:
             continue
         obj_type, color = decoded
-        out.append(SceneObject(obj_type, color, _xy_from_pixels((row[1] + row[3]) / 2, (row[2] + row[4]) / 2, camera)))
+        out.append(SceneObject(obj_type, color, xy_from_pixels((row[1] + row[3]) / 2, (row[2] + row[4]) / 2, camera)))
     return out
 
 
-def _xy_from_pixels(u: float, v: float, camera: CameraConfig) -> tuple[float, float]:
+def xy_from_pixels(u: float, v: float, camera: CameraConfig) -> tuple[float, float]:
     """Table-plane robot coordinates of a normalised image point (top-down camera)."""
     from lcil.perception.detector import CAMERA_X, pixels_per_metre
 

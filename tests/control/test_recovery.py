@@ -187,3 +187,13 @@ def test_recovery_changes_nothing_where_nothing_goes_wrong(seed, kind):
     off, on = _score(seed, kind, None, recovery=False), _score(seed, kind, None)
     assert off.completed and on.completed and not on.retries
     assert [s.steps for s in off.subtasks] == [s.steps for s in on.subtasks]
+
+
+def test_a_cup_that_appears_by_the_bin_away_from_the_hand_grows_the_command_and_is_no_missed_place():
+    # Scene 23: the added yellow cup appears about 15 cm from where the first place let go,
+    # close enough to the red bin's box to look like a cup that place dropped.
+    on = _score(23, "sorting", "add")  # put all the yellow cups in the red bin
+    assert "the command covers it" in on.perturbations[0]["detail"]
+    reasons = [a.retry_reason.split(":")[0] for a in on.retries]
+    assert "place" not in reasons and reasons.count("grow") == 2
+    assert on.completed and on.perturbation_checks[0]["ok"] and len(on.subtasks) == on.expected_subtasks
