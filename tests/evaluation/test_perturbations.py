@@ -258,3 +258,18 @@ def test_lcil_bench_perturb_sweeps_cells_resumes_and_tabulates(tmp_path, capsys)
     assert main(["bench", "perturb", "--out", str(out), "--perturbations", "shove", "--runners", "expert"]) == 2
     assert main(["bench", "perturb", "--out", str(out)]) == 2  # the lcil runners need a checkpoint
     assert "need --policy" in capsys.readouterr().err
+
+
+def test_a_sweep_cell_is_done_for_the_same_checkpoint_however_its_path_is_spelled(tmp_path, monkeypatch):
+    from lcil.evaluation.perturb_table import cell_dir, done
+
+    monkeypatch.chdir(tmp_path)
+    cell = cell_dir(tmp_path / "sweep", "bin", "lcil-recovery")
+    cell.mkdir(parents=True)
+    (cell / "metrics.json").write_text(json.dumps({"scenes": 600, "first_seed": 0, "controller": "ckpt/model", "on_move": "restart"}))
+    root = tmp_path / "sweep"
+    assert done(root, "bin", "lcil-recovery", 600, 0, str(tmp_path / "ckpt" / "model"), "restart")
+    assert not done(root, "bin", "lcil-recovery", 600, 0, str(tmp_path / "ckpt" / "model"), "follow")
+    assert not done(root, "bin", "lcil-recovery", 120, 0, "ckpt/model", "restart")
+    assert not done(root, "bin", "lcil-recovery", 600, 0, "other/model", "restart")
+    assert not done(root, "bin", "lcil-recovery", 600, 0, "expert", "restart")
