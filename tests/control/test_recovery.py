@@ -3,8 +3,6 @@ real simulator on seeded scenes (the expert drives; the perturbations are real).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pytest
 
@@ -12,26 +10,7 @@ from lcil.control.runner import TRACK_EVERY
 from lcil.control.sequencer import MAX_GROWTHS, MAX_RESTARTS, MAX_RETRIES, Recovery, Sequencer, Status
 from lcil.evaluation.scenes import command_for
 from lcil.evaluation.scoring import score_command
-
-
-@dataclass
-class Step:
-    action: str
-    text: str = ""
-
-
-class FakeWorld:
-    def __init__(self):
-        self.opening = 0.08
-
-    def observe(self, subtask, first):
-        return {}
-
-    def step(self, action):
-        self.opening = float(action[7])
-
-    def gripper_opening(self):
-        return self.opening
+from test_sequencer import FakeWorld, Step  # the sequencer tests' scripted sub-task and gripper
 
 
 class Flaky:
@@ -83,13 +62,13 @@ def test_a_moved_target_restarts_the_state_on_a_budget_of_its_own():
     moved = lambda state: "pick: it moved" if state.subtask.action == "pick" and state.steps == 2 else None  # noqa: E731
     restarts = []
 
-    def track(state):
-        if moved(state) and len(restarts) < 99:
+    def track(state):  # says "moved" MAX_RESTARTS times, then never again
+        if len(restarts) < MAX_RESTARTS and moved(state):
             restarts.append(state.attempt)
             return moved(state)
         return None
 
-    limited = Recovery(track=lambda s: track(s) if len(restarts) < MAX_RESTARTS else None)
+    limited = Recovery(track=track)
     result = Sequencer([Step("pick"), Step("place")], Flaky(fail=MAX_RESTARTS + 1), max_steps=10, recovery=limited).run(FakeWorld())
     reasons = [s.retry_reason for s in result.states]
     assert reasons[: MAX_RESTARTS + 1] == [None] + ["moved: pick: it moved"] * MAX_RESTARTS
