@@ -101,6 +101,17 @@ class LcilConfig(PreTrainedConfig):
     # 0.2 ms for one row (measured on 2 cores), which made training loader-bound.
     action_window: str = "delta"
 
+    # Training only: Gaussian noise (in normalised units: 0.005-0.03 rad a joint)
+    # added to the current robot state the control model reads, the demonstrated
+    # actions kept as targets, so the policy learns to steer back onto the
+    # demonstration from the states near it that closed-loop execution produces,
+    # instead of copying its own drift forward. Off, the hand closed 5.0 mm from a
+    # cup's axis on average (p90 13 mm), and a cup held off-centre and released ~9 mm
+    # from its slot's centre lands on the slot's wall or its neighbour (12.5 mm to
+    # spare); on, 1.8 mm (p90 3.6). Strict task completion 0.965 off, 0.993 on (same
+    # data and seed, 600 scenes; the seeds are in BENCHMARKS.md). 0 turns it off.
+    state_noise_std: float = 0.05
+
     # Loss weights (4.1.1).
     attention_weight: float = 1.0
     phase_weight: float = 1.0
@@ -140,6 +151,8 @@ class LcilConfig(PreTrainedConfig):
         for name in ("attention_threshold", "attention_metric_threshold"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ValueError(f"`{name}` must lie strictly between 0 and 1. Got {getattr(self, name)}.")
+        if self.state_noise_std < 0:
+            raise ValueError(f"`state_noise_std` must not be negative. Got {self.state_noise_std}.")
         if self.n_basis < 2:
             raise ValueError(f"`n_basis` must be at least 2. Got {self.n_basis}.")
         if self.slot_features < 5:

@@ -140,13 +140,19 @@ class LcilModel(nn.Module):
 
     # -- control ----------------------------------------------------------------------------
 
-    def robot_state(self, start: Tensor, state: Tensor) -> Tensor:
-        """h_r = GRUCell(r_t, h_0 = tanh(W r_0)): (B, robot_hidden_dim); inputs normalised."""
-        return self.robot(state, torch.tanh(self.robot_init(start)))
+    def control(self, start: Tensor, state: Tensor, e: Tensor, tau: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """(weights (B, K, D), phase (B,), phase step (B,)) from the sub-task's start state
+        r_0 and the current state r_t (both normalised); tau (B,) seconds since the
+        sub-task began. h_r = GRUCell(r_t, h_0 = tanh(W r_0)) feeds both the weights and
+        the phase.
 
-    def control(self, h: Tensor, e: Tensor, tau: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """(weights (B, K, D), phase (B,), phase step (B,)); tau (B,) seconds since the
-        sub-task began."""
+        Weights from h_0 alone (the path fixed by where the sub-task began, the current
+        state only moving the arm along it) were measured and rejected: same data and
+        seed, strict task completion 0.662 against 0.965, nearly all of it places
+        (BENCHMARKS.md, issue 13). The current state is what keeps each step's targets
+        precise.
+        """
+        h = self.robot(state, torch.tanh(self.robot_init(start)))
         he = torch.cat([h, e], dim=-1)
         w = self.f_w(he).view(h.shape[0], self.config.n_basis, self.state_dim)
         scaled_tau = (tau / TAU_SCALE).unsqueeze(-1).to(he.dtype)
@@ -267,7 +273,7 @@ class LcilPolicy(PreTrainedPolicy):
             self.last_attention, self.selected_slot = self._episode[1], self._episode[2]
         e = self._episode[0]
         tau = torch.full_like(state[:, 0], self._steps / self.config.fps)
-        w, phi, dphi = self.model.control(self.model.robot_state(self._start, state), e, tau)
+        w, phi, dphi = self.model.control(self._start, state, e, tau)
         if self.last_phase is not None:  # the phase never runs backwards within a sub-task
             phi = torch.maximum(phi, self.last_phase)
         self.last_phase, self.last_phase_step = phi, dphi
@@ -282,7 +288,7 @@ class LcilPolicy(PreTrainedPolicy):
         e, _, _ = self._episode if self._episode is not None else self._perceive(batch)
         start = self._start if self._start is not None else state
         tau = torch.full_like(state[:, 0], self._steps / self.config.fps)
-        w, phi, dphi = self.model.control(self.model.robot_state(start, state), e, tau)
+        w, phi, dphi = self.model.control(start, state, e, tau)
         k = torch.arange(1, self.config.horizon + 1, device=state.device, dtype=phi.dtype)
         return self.model.primitive(phi[:, None] + k[None, :] * dphi[:, None], w)
 
@@ -330,7 +336,9 @@ class LcilPolicy(PreTrainedPolicy):
         loss_att = F.binary_cross_entropy_with_logits(logits[valid], target_mask[valid])
         e = self.model.embedding(objects, target_slot, s)  # the demonstrated target
 
-        w, phi, dphi = self.model.control(self.model.robot_state(start, state), e, tau)
+        if self.training and c.state_noise_std > 0:
+            state = state + c.state_noise_std * torch.randn_like(state)
+        w, phi, dphi = self.model.control(start, state, e, tau)
         loss_phase = F.mse_loss(phi, phase)
         loss_step = F.mse_loss(dphi, phase_step)
 
@@ -344,7 +352,7 @@ class LcilPolicy(PreTrainedPolicy):
 
         # Weights should change smoothly: w_t against w_{t+1}, computed one step on (the
         # command a_t stands in for the next measured state, which the batch lacks).
-        w_next, _, _ = self.model.control(self.model.robot_state(start, actions[:, 0]), e, tau + 1.0 / c.fps)
+        w_next, _, _ = self.model.control(start, actions[:, 0], e, tau + 1.0 / c.fps)
         has_next = valid_actions[:, 1] if c.horizon > 1 else torch.ones_like(phase)
         loss_w = (((w - w_next) ** 2).mean(dim=(1, 2)) * has_next).sum() / has_next.sum().clamp_min(1)
 

@@ -103,6 +103,24 @@ def test_forward_gives_every_loss_term(tiny_dataset):
     assert all(p.grad is not None for p in policy.model.f_w.parameters())
 
 
+def test_state_noise_perturbs_training_only(tiny_dataset):
+    # The recipe's augmentation: in training the control model reads a noisy current
+    # state (the demonstrated actions stay the targets); in evaluation, and so in
+    # select_action, the state is read as it is.
+    ds, cfg, policy, pre, post = _policy_and_processors(tiny_dataset, state_noise_std=0.05)
+    batch = pre(_batch(ds, cfg, [1, 2, 30]))
+    policy.train()
+    torch.manual_seed(0)
+    noisy = [policy.forward(batch)[1]["loss_trajectory"] for _ in range(2)]
+    assert noisy[0] != noisy[1]
+    policy.eval()
+    with torch.no_grad():
+        clean = [policy.forward(batch)[1]["loss_trajectory"] for _ in range(2)]
+    assert clean[0] == clean[1]
+    _, quiet_cfg, *_ = _policy_and_processors(tiny_dataset, state_noise_std=0.0)
+    assert quiet_cfg.state_noise_std == 0.0 and make_policy_config("lcil").state_noise_std == 0.05
+
+
 def test_malformed_batches_are_clear_errors(tiny_dataset):
     ds, cfg, policy, pre, post = _policy_and_processors(tiny_dataset)
     raw = _batch(ds, cfg, [0, 1])
@@ -118,3 +136,5 @@ def test_malformed_batches_are_clear_errors(tiny_dataset):
         policy.forward(unlabelled)
     with pytest.raises(ValueError, match="class_encoding"):
         make_policy_config("lcil", class_encoding="binary")
+    with pytest.raises(ValueError, match="state_noise_std"):
+        make_policy_config("lcil", state_noise_std=-0.1)
