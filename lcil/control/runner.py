@@ -23,7 +23,7 @@ from lcil.control.sequencer import (
     Sequencer,
     StateRecord,
 )
-from lcil.control.world import SimWorld, xy_from_pixels
+from lcil.control.world import SimWorld, box_centre, xy_from_pixels
 from lcil.language.parser import ParseError, can_grow, parse
 from lcil.scene.objects import class_id
 
@@ -126,7 +126,7 @@ def _recovery(text: str, world: SimWorld, hooks: dict, restart: bool) -> Recover
 
     def on_start(state: StateRecord, observation: dict) -> None:
         if state.subtask.action == "pick":
-            at_pick[state.index] = [_centre(r) for r in world.table if _is(r, "cup", state.subtask.color)]
+            at_pick[state.index] = [box_centre(r) for r in world.table if _is(r, "cup", state.subtask.color)]
         if start is not None:
             start(state, observation)
 
@@ -142,7 +142,7 @@ def _recovery(text: str, world: SimWorld, hooks: dict, restart: bool) -> Recover
         for row in world.fresh_table():
             if not _is(row, "cup", pick.subtask.color):
                 continue
-            c = _centre(row)
+            c = box_centre(row)
             new = all(np.hypot(c[0] - p[0], c[1] - p[1]) > MISSED_SAME for p in before)
             below = np.hypot(*(np.asarray(xy_from_pixels(*c, world.sim.camera)) - hand)) < MISSED_HAND
             if new and below and any(_box_distance(c, b) < MISSED_RADIUS for b in bins):
@@ -177,10 +177,6 @@ def _is(row, obj_type: str, color: str | None) -> bool:
 
     d = decode_class(row[0])
     return d is not None and d[0] == obj_type and (color is None or d[1] == color)
-
-
-def _centre(row) -> tuple[float, float]:
-    return (float(row[1] + row[3]) / 2, float(row[2] + row[4]) / 2)
 
 
 def _box_distance(p: tuple[float, float], row) -> float:

@@ -30,14 +30,15 @@ TRACK_MIN_SHIFT = 0.03
 TRACK_SIZE = 0.1
 RETREAT_STEPS = 10  # 1 s back home before a retry
 
-def _centre(row: np.ndarray) -> np.ndarray:
+def box_centre(row: np.ndarray) -> np.ndarray:
+    """The centre of an object table row's box, in normalised image coordinates."""
     return np.array([(row[1] + row[3]) / 2, (row[2] + row[4]) / 2])
 
 
 def _nearest(row: np.ndarray, table: np.ndarray, candidates) -> int | None:
     """The candidate row of ``table`` of ``row``'s class whose box centre is nearest."""
     same = [j for j in candidates if table[j][0] == row[0]]
-    return min(same, key=lambda j: float(np.hypot(*(_centre(table[j]) - _centre(row)))), default=None)
+    return min(same, key=lambda j: float(np.hypot(*(box_centre(table[j]) - box_centre(row)))), default=None)
 
 
 def _same_size(a: np.ndarray, b: np.ndarray) -> bool:
@@ -110,13 +111,13 @@ class SimWorld:
             # hand its row the other one's place.
             if best is None or _nearest(new[best], self.table, rows) != k:
                 continue
-            dist = float(np.hypot(*(_centre(new[best]) - _centre(row))))
+            dist = float(np.hypot(*(box_centre(new[best]) - box_centre(row))))
             if dist < TRACK_MIN_SHIFT or dist > TRACK_RADIUS or not _same_size(new[best], row):
                 continue
             # The object moved as a whole: shift its box and action point by the box's move
             # (the detector's own point for a bin, its next free slot, changes as a cup is
             # lowered into it; the move is what the new look adds).
-            delta = _centre(new[best]) - _centre(row)
+            delta = box_centre(new[best]) - box_centre(row)
             self.table = self.table.copy()
             self.table[k, [1, 3, 5]] += delta[0]
             self.table[k, [2, 4, 6]] += delta[1]
@@ -176,7 +177,7 @@ def scene_objects(table: np.ndarray, camera: CameraConfig) -> list[SceneObject]:
         if decoded is None:
             continue
         obj_type, color = decoded
-        out.append(SceneObject(obj_type, color, xy_from_pixels((row[1] + row[3]) / 2, (row[2] + row[4]) / 2, camera)))
+        out.append(SceneObject(obj_type, color, xy_from_pixels(*box_centre(row), camera)))
     return out
 
 

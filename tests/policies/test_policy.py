@@ -117,8 +117,8 @@ def test_state_noise_perturbs_training_only(tiny_dataset):
     with torch.no_grad():
         clean = [policy.forward(batch)[1]["loss_trajectory"] for _ in range(2)]
     assert clean[0] == clean[1]
-    _, quiet_cfg, *_ = _policy_and_processors(tiny_dataset, state_noise_std=0.0)
-    assert quiet_cfg.state_noise_std == 0.0 and make_policy_config("lcil").state_noise_std == 0.05
+    assert make_policy_config("lcil", state_noise_std=0.0).state_noise_std == 0.0
+    assert make_policy_config("lcil").state_noise_std == 0.05
 
 
 def test_malformed_batches_are_clear_errors(tiny_dataset):
