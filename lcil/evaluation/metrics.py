@@ -180,6 +180,10 @@ def failure_module(failure: str | None) -> str:
         return "control: place (cup not in the bin at the end)"
     if text.startswith("control: place"):
         return "control: place"
+    if "sub-tasks the command requires were carried out" in text:
+        return "control: command left short (sub-tasks missing)"
+    if text.startswith("control: add:"):
+        return "control: added cup (" + ("not in a bin" if "not in a bin" in text else "moved, not covered") + ")"
     return head
 
 

@@ -66,6 +66,18 @@ def test_blame_puts_a_detection_slip_after_a_bad_place_on_the_place():
     assert m["detection_pick_start"] == pytest.approx(2 / 3) and m["counts"]["pick_start_false_positives"] == 0
 
 
+def test_failure_modules_name_a_short_command_and_an_added_cup():
+    from lcil.evaluation.metrics import failure_module
+
+    short = "control: 4 of the 6 sub-tasks the command requires were carried out"
+    assert failure_module(short) == "control: command left short (sub-tasks missing)"
+    grown = "control: add: the cup that appeared mid-command is not in a bin at the end"
+    assert failure_module(grown) == "control: added cup (not in a bin)"
+    left = "control: add: the cup the command does not cover was moved 0.041 m"
+    assert failure_module(left) == "control: added cup (moved, not covered)"
+    assert failure_module("control: something new") == "control"
+
+
 def test_empty_groups_are_nan_not_errors():
     m = summarize([_outcome("sorting")])
     assert math.isnan(m["kitting"]["pick"]) and m["kitting"]["counts"] == {}
