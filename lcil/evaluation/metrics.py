@@ -182,8 +182,10 @@ def failure_module(failure: str | None) -> str:
         return "control: place"
     if "sub-tasks the command requires were carried out" in text:
         return "control: command left short (sub-tasks missing)"
-    if text.startswith("control: add:"):
-        return "control: added cup (" + ("not in a bin" if "not in a bin" in text else "moved, not covered") + ")"
+    if text.startswith("control: add:") and "not in a bin" in text:
+        return "control: added cup (not in a bin)"
+    if text.startswith("control: add:") and "was moved" in text:
+        return "control: added cup (moved, not covered)"
     return head
 
 

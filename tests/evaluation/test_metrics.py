@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from lcil.evaluation.metrics import METRIC_KEYS, blame, summarize
+from lcil.evaluation.metrics import METRIC_KEYS, blame, failure_module, summarize
 from lcil.perception.scoring import DetectionScore
 from lcil.evaluation.scoring import CommandOutcome, SubTaskOutcome
 
@@ -67,8 +67,6 @@ def test_blame_puts_a_detection_slip_after_a_bad_place_on_the_place():
 
 
 def test_failure_modules_name_a_short_command_and_an_added_cup():
-    from lcil.evaluation.metrics import failure_module
-
     short = "control: 4 of the 6 sub-tasks the command requires were carried out"
     assert failure_module(short) == "control: command left short (sub-tasks missing)"
     grown = "control: add: the cup that appeared mid-command is not in a bin at the end"
@@ -76,6 +74,7 @@ def test_failure_modules_name_a_short_command_and_an_added_cup():
     left = "control: add: the cup the command does not cover was moved 0.041 m"
     assert failure_module(left) == "control: added cup (moved, not covered)"
     assert failure_module("control: something new") == "control"
+    assert failure_module("control: add: something new") == "control"
 
 
 def test_empty_groups_are_nan_not_errors():
