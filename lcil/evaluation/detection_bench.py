@@ -121,10 +121,13 @@ def markdown(result: dict) -> str:
             f"| {name} | {m['objects']} | {m['detected']} | {m['accuracy']:.4f} | {m['false_positives']} | "
             f"{m['mean_iou']:.3f} | {m['min_iou']:.3f} |"
         )
-    lines += ["", "| action points | frames | n | median error | within 3 px | max |", "|---|---|---|---|---|---|"]
+    lines += ["", "| action points | frames | n | median error | mean | p99 | within 3 px | max |", "|---|---|---|---|---|---|---|---|"]
     for name, m in (("first frames", f), ("pick starts", p)):
         for kind, e in m["action_points"].items():
-            lines.append(f"| {kind} | {name} | {e['n']} | {e['median_px']:.2f} px | {e['within_3px']:.4f} | {e['max_px']:.1f} px |")
+            lines.append(
+                f"| {kind} | {name} | {e['n']} | {e['median_px']:.2f} px | {e['mean_px']:.2f} px | {e['p99_px']:.2f} px | "
+                f"{e['within_3px']:.4f} | {e['max_px']:.2f} px |"
+            )
     lines.append(f"\ndetector: {t['mean']:.2f} ms mean, {t['p99']:.2f} ms p99, {t['max']:.2f} ms max per 240x320 frame")
     return "\n".join(lines)
 

@@ -115,39 +115,34 @@ class ColorDetector:
                 # Components between the two sizes match neither object; they are dropped.
         free = [cup for cup, centre in cups if not any(cv2.pointPolygonTest(hull, centre, False) >= 0 for _, hull, _ in bins)]
         found_bins = []
-        for b, _, rect in bins:
-            point = self._next_free_slot(rect, labels, hsv, self.colors.index(b.color), ppm, (h, w))
+        for b, hull, rect in bins:
+            point = self._next_free_slot(hull, rect, labels, hsv, self.colors.index(b.color), ppm, (h, w))
             found_bins.append(Detection(b.type, b.color, b.bbox, b.pixels, point))
         return found_bins + free
 
     @staticmethod
-    def _next_free_slot(rect, labels, hsv, color_index, ppm, size) -> tuple[float, float]:
+    def _next_free_slot(hull, rect, labels, hsv, color_index, ppm, size) -> tuple[float, float]:
         """The free slot nearest the robot's base, as the expert chooses it.
 
-        The bin's outline is its walls' tops; its rotated rectangle gives the four slot
-        centres (at the same fraction of the way to each corner), scaled to table level
-        for perspective. Around an empty slot's centre the floor is one flat shade of
-        the bin's colour; a cup there shows another colour, or, in the bin's own
+        The bin's four slot centres lie at table level around its floor's centre
+        (:func:`bin_floor`). Around an empty slot's centre the floor is one flat shade
+        of the bin's colour; a cup there shows another colour, or, in the bin's own
         colour, its rim and the shade inside it (brightness alone cannot tell: bright
         colours clip at full value for floor and cup alike).
         """
         h, w = size
-        principal = np.array([w / 2, h / 2])
-        centre = np.array(rect[0])
-        corners = cv2.boxPoints(rect)
-        to_table = (CAMERA_HEIGHT - BIN_WALL_HEIGHT) / CAMERA_HEIGHT
-        fraction = BIN_SLOT_OFFSET / BIN_OUTER_HALF
-        slots = [principal + (centre + fraction * (c - centre) - principal) * to_table for c in corners]
+        floor, axes = bin_floor(hull, rect, (h, w))  # the bin's middle: never under a cup
+        offset = BIN_SLOT_OFFSET * ppm
+        slots = [floor + offset * (a * axes[0] + b * axes[1]) for a in (1, -1) for b in (1, -1)]
         base = np.array([w / 2, h / 2 + CAMERA_X * ppm])  # the robot's base, below the image
         radius = max(1, int(round(0.6 * CUP_RADIUS * ppm)))
 
-        def disc(p):
-            r, c = int(round(p[1])), int(round(p[0]))
+        def disc(p):  # p continuous: the pixel holding it is its floor
+            r, c = int(math.floor(p[1])), int(math.floor(p[0]))
             r0, r1, c0, c1 = max(r - radius, 0), min(r + radius + 1, h), max(c - radius, 0), min(c + radius + 1, w)
             return labels[r0:r1, c0:c1], hsv[r0:r1, c0:c1, 2].astype(np.float32)
 
-        floor = principal + (centre - principal) * to_table  # the bin's middle: never under a cup
-        r, c = int(round(floor[1])), int(round(floor[0]))
+        r, c = int(math.floor(floor[1])), int(math.floor(floor[0]))
         floor_value = float(np.median(hsv[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2, 2]))
         free = []
         for p in slots:
@@ -165,6 +160,35 @@ class ColorDetector:
         detections = self.detect(image)[:6]
         table, order = build_table([d.class_id for d in detections], [d.bbox for d in detections], [d.point for d in detections])
         return table, [detections[i] for i in order]
+
+
+def bin_floor(hull: np.ndarray, rect, size: tuple[int, int]) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """The table-level centre of a bin (pixels, continuous: pixel i spans [i, i+1]) and
+    its two side directions, from its outline's convex hull (pixel indices) and
+    rotated rectangle.
+
+    The camera looks straight down, so a point ``z`` above the table is seen at
+    ``H / (H - z)`` times its table-level distance from the principal point. Along a
+    side's direction the outline ends at that wall's top edge where the wall faces away
+    from the principal point, and at its foot where its outer face is turned to the
+    camera; each end is scaled back to table level accordingly. Taking the rectangle's
+    centre as if all of it were at wall height (as this detector once did) puts the
+    slots 1-2 mm towards the image centre for bins 0.2-0.3 m out.
+    """
+    h, w = size
+    principal = np.array([w / 2, h / 2])
+    lift = CAMERA_HEIGHT / (CAMERA_HEIGHT - BIN_WALL_HEIGHT)
+    corners = cv2.boxPoints(rect)
+    axes = tuple((e / np.linalg.norm(e)) for e in (corners[1] - corners[0], corners[2] - corners[1]))
+    points = hull.reshape(-1, 2).astype(np.float64) + 0.5 - principal  # pixel centres
+    centre = np.zeros(2)
+    for u in axes:
+        reach = points @ u
+        hi, lo = reach.max() + 0.5, reach.min() - 0.5  # the outline's edges, half a pixel out
+        hi = hi / lift if hi > 0 else hi
+        lo = lo / lift if lo < 0 else lo
+        centre += 0.5 * (hi + lo) * u
+    return principal + centre, axes
 
 
 def _check_image(image) -> None:

@@ -96,6 +96,8 @@ class DetectionScore:
             kind: {
                 "n": len(e),
                 "median_px": float(np.median(e)),
+                "mean_px": float(np.mean(e)),
+                "p99_px": float(np.percentile(e, 99)),
                 "within_3px": float(np.mean(np.array(e) <= 3)),
                 "max_px": float(np.max(e)),
             }

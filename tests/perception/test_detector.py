@@ -28,6 +28,10 @@ def test_first_frames_of_random_scenes():
     score = evaluate_first_frames(40, first_seed=900)
     assert score.accuracy == 1.0 and score.false_positives == 0, score.confusion
     assert score.mean_iou >= 0.9 and min(score.ious) >= 0.8
+    # A bin's next free slot to a fraction of a pixel (2.5 mm a pixel at 240 rows) wherever
+    # it stands: its outline ends at a wall's top on one side and at its foot on the other.
+    bins = np.array(score.point_errors["bin"])
+    assert len(bins) >= 40 and np.median(bins) <= 0.1 and bins.max() <= 1.0, bins.max()
 
 
 @pytest.mark.parametrize("size", [(240, 320), (120, 160), (320, 569)])
@@ -65,7 +69,7 @@ def test_a_bin_with_a_cup_inside_is_still_a_bin(cup_color):
         score = _score(sim)
         assert score.accuracy == 1.0
         # The bin's action point moved on to the next free slot, not the filled one.
-        assert max(score.point_errors["bin"]) <= 3
+        assert max(score.point_errors["bin"]) <= 0.5
     finally:
         sim.close()
 
@@ -83,8 +87,8 @@ def test_pick_starts_mid_command_are_not_confused():
                 score.add(table_rows(ep.object_table), found, ep.images.shape[1:3])
     assert score.frames >= 5
     assert score.accuracy == 1.0 and score.false_positives == 0, score.confusion
-    # Each bin's free slot is found as the expert chose it (to a few pixels).
-    assert np.median(score.point_errors["bin"]) <= 2 and np.mean(np.array(score.point_errors["bin"]) <= 3) >= 0.9
+    # Each bin's free slot is found as the expert chose it (to a fraction of a pixel).
+    assert max(score.point_errors["bin"]) <= 0.5
 
 
 def test_object_table_matches_the_recorders_layout():
