@@ -10,6 +10,8 @@ import json
 import math
 from collections import Counter
 
+import numpy as np
+
 # Thesis 4.1.3: an object counts as attended when its sigmoid score reaches 0.95.
 # (The policy's own selection threshold, 0.5, decides which slots it may act on:
 # a different question.)
@@ -39,6 +41,13 @@ def _ratio(n: int, d: int) -> float:
     return n / d if d else float("nan")
 
 
+def _spread(values: list[float]) -> dict:
+    if not values:
+        return {"n": 0}
+    v = np.asarray(values, dtype=float)
+    return {"n": len(v), "mean": float(v.mean()), "p90": float(np.percentile(v, 90)), "p99": float(np.percentile(v, 99)), "max": float(v.max())}
+
+
 def summarize(outcomes) -> dict:
     """{sorting, kitting, overall} -> metric fractions and the counts behind them.
 
@@ -60,6 +69,7 @@ def summarize(outcomes) -> dict:
 def _group(outcomes) -> dict:
     c = Counter()
     retry_reasons = Counter()
+    offsets: list[float] = []  # mm, each final place's release from its slot
     for o in outcomes:
         c["commands"] += 1
         c["generation_ok"] += bool(o.subtask_generation)
@@ -94,6 +104,8 @@ def _group(outcomes) -> dict:
             c[f"{s.action}_ok"] += bool(s.success)
             if s.action == "place":
                 c["place_strict_ok"] += bool(s.success_strict)
+                if getattr(s, "release_offset_mm", None) is not None:
+                    offsets.append(float(s.release_offset_mm))
         picks = [s for s in subs if s.action == "pick"]
         places = [s for s in subs if s.action == "place"]
         for k, pick in enumerate(picks):
@@ -131,6 +143,8 @@ def _group(outcomes) -> dict:
         "place_first_attempt": _ratio(c["place_first_ok"], c["place_first_attempted"]),
         "retries": c["retries"],
         "retry_reasons": dict(retry_reasons),
+        # How precisely the cups were let go: the tool centre to the slot at release (mm).
+        "release_offset_mm": _spread(offsets),
     }
     metrics["counts"] = dict(c)
     return metrics

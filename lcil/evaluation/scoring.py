@@ -46,6 +46,9 @@ class SubTaskOutcome:
     slot: int = 0  # the required sub-task this attempt served (recovery retries one)
     attempt: int = 0  # 0: the first attempt
     retry_reason: str | None = None
+    # place: at release, the tool centre's distance (mm, seen from above) to the free slot
+    # the expert would have used in the nearest bin the words fit
+    release_offset_mm: float | None = None
 
     @property
     def succeeded(self) -> bool:
@@ -300,6 +303,7 @@ class Scorer:
         """The thesis's place: the gripper is over a bin the words fit when it lets go."""
         self._release_seen = True
         sub.success = checks.over_any_bin(self.sim, self._fits)
+        sub.release_offset_mm = checks.release_offset(self.sim, self._fits, self.held)
 
     def judge_places(self) -> None:
         """The strict place: after the whole command, each placed cup stands in its bin."""

@@ -75,6 +75,19 @@ def released(sim: TableTop, cup: int, opening: float, released_opening: float) -
     return opening >= released_opening and not sim.cup_touches_pads(cup)
 
 
+def release_offset(sim: TableTop, bins: list[int], cup: int | None) -> float | None:
+    """Millimetres, seen from above, from the tool centre to the nearest free slot of
+    ``bins`` (the slot the expert would put ``cup`` in); None without a free slot."""
+    x, y, _ = sim.tcp_position()
+    offsets = []
+    for b in bins:
+        slot = sim.free_slot(b, ignore=cup)
+        if slot is not None:
+            sx, sy = sim.scene.objects[b].bin_slot_xy(slot)
+            offsets.append(1000.0 * math.hypot(x - sx, y - sy))
+    return min(offsets) if offsets else None
+
+
 def over_any_bin(sim: TableTop, bins: list[int]) -> bool:
     """The thesis's place (4.1.3): the tool centre is above one of ``bins``' footprints."""
     x, y, _ = sim.tcp_position()

@@ -265,11 +265,12 @@ class TableTop:
         )
         return table, [free[k][0] for k in order]
 
-    def free_slot(self, bin_index: int) -> int | None:
+    def free_slot(self, bin_index: int, ignore: int | None = None) -> int | None:
         """The free slot of the bin nearest the robot's base (the expert's choice), or
-        None when all four hold a cup. A cup held above the bin does not count."""
+        None when all four hold a cup. A cup held above the bin does not count, nor cup
+        ``ignore`` (the one being put there, wherever it is)."""
         b = self.scene.objects[bin_index]
-        cups = [self.object_state(i).position for i in self.scene.cups]
+        cups = [self.object_state(i).position for i in self.scene.cups if i != ignore]
         free = []
         for slot in range(4):
             x, y = b.bin_slot_xy(slot)

@@ -163,3 +163,18 @@ def test_the_oracles_target_never_reaches_a_controller():
         ("place", "bin", "green", "place it in the green bin"),
     ]
     assert all(not hasattr(s, "target") and not hasattr(s, "target_in_scene") for s in seen)
+
+
+def test_the_release_offset_is_the_hands_distance_to_the_free_slot():
+    """Each place records how far from the expert's slot the cup was let go, and the
+    metrics summarise it (the precision a 12.5 mm margin asks of a policy)."""
+    expert = score_command(SCENE, COMMAND, "expert")
+    assert expert.subtasks[1].release_offset_mm < 2.0
+    b = SCENE.objects[BIN]
+    sx, sy = min((b.bin_slot_xy(k) for k in range(4)), key=lambda p: math.hypot(*p))  # an empty bin: nearest the base
+    x, y = BIN_X + BIN_INNER_HALF - 0.010, BIN_Y
+    o = run(pick_cup(RED), release_at(x, y, GRASP_Z + 0.058))
+    assert o.subtasks[0].release_offset_mm is None  # a pick lets nothing go
+    assert abs(o.subtasks[1].release_offset_mm - 1000 * math.hypot(x - sx, y - sy)) < 3.0
+    spread = summarize([expert, o])["overall"]["release_offset_mm"]
+    assert spread["n"] == 2 and spread["max"] == o.subtasks[1].release_offset_mm
