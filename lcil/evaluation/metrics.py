@@ -45,7 +45,7 @@ def _spread(values: list[float]) -> dict:
     if not values:
         return {"n": 0}
     v = np.asarray(values, dtype=float)
-    return {"n": len(v), "mean": float(v.mean()), "p90": float(np.percentile(v, 90)), "p99": float(np.percentile(v, 99)), "max": float(v.max())}
+    return {"n": len(v), "mean": float(v.mean()), "median": float(np.median(v)), "p90": float(np.percentile(v, 90)), "p99": float(np.percentile(v, 99)), "max": float(v.max())}
 
 
 def summarize(outcomes) -> dict:

@@ -146,7 +146,8 @@ def evaluate(
     (out / "metrics.json").write_text(strict_json(metrics, indent=2))
     failures = [
         {"seed": o.seed, "kind": o.kind, "construction": o.construction, "command": o.command, "module": blame(o),
-         "reason": o.failure, **({"perturbations": o.perturbations} if perturb else {})}
+         "reason": o.failure, "release_offsets_mm": [s.release_offset_mm for s in o.subtasks if s.action == "place"],
+         **({"perturbations": o.perturbations} if perturb else {})}
         for o in outcomes
         if not o.completed
     ]
