@@ -171,9 +171,9 @@ def bin_floor(hull: np.ndarray, rect, size: tuple[int, int]) -> tuple[np.ndarray
     ``H / (H - z)`` times its table-level distance from the principal point. Along a
     side's direction the outline ends at that wall's top edge where the wall faces away
     from the principal point, and at its foot where its outer face is turned to the
-    camera; each end is scaled back to table level accordingly. Taking the rectangle's
-    centre as if all of it were at wall height (as this detector once did) puts the
-    slots 1-2 mm towards the image centre for bins 0.2-0.3 m out.
+    camera; each end is scaled back to table level accordingly. (Taking the whole
+    outline as if at wall height puts the slots 2 mm towards the image centre for bins
+    0.2-0.3 m out: a sixth of a cup's margin in its slot.)
     """
     h, w = size
     principal = np.array([w / 2, h / 2])
