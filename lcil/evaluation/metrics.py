@@ -104,7 +104,7 @@ def _group(outcomes) -> dict:
             c[f"{s.action}_ok"] += bool(s.success)
             if s.action == "place":
                 c["place_strict_ok"] += bool(s.success_strict)
-                if getattr(s, "release_offset_mm", None) is not None:
+                if s.release_offset_mm is not None:
                     offsets.append(float(s.release_offset_mm))
         picks = [s for s in subs if s.action == "pick"]
         places = [s for s in subs if s.action == "place"]

@@ -123,7 +123,7 @@ def write_report(metrics: dict, failures: list[dict], out: Path) -> Path:
     if release.get("n"):
         lines += [
             f"Release precision over {release['n']} places (the tool centre to the bin's free slot when the cup is let go): "
-            f"mean {release['mean']:.1f} mm, median {release.get('median', float('nan')):.1f}, p90 {release['p90']:.1f}, p99 {release['p99']:.1f}, max {release['max']:.1f} "
+            f"mean {release['mean']:.1f} mm, median {release['median']:.1f}, p90 {release['p90']:.1f}, p99 {release['p99']:.1f}, max {release['max']:.1f} "
             "(a 5 cm cup has 12.5 mm to its slot's wall or its neighbour).",
             "",
         ]

@@ -108,20 +108,20 @@ class ColorDetector:
                     points = cv2.findNonZero((comp[y : y + bh, x : x + bw] == j).astype(np.uint8))
                     points = points + np.array([x, y], dtype=np.int32)
                     hull = cv2.convexHull(points)
-                    bins.append((Detection("bin", color, bbox, area), hull, cv2.minAreaRect(points)))
+                    bins.append((Detection("bin", color, bbox, area), hull))
                 elif size <= 1.6 * cup_px:
                     centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
                     cups.append((Detection("cup", color, bbox, area, centre), tuple(centroids[j])))
                 # Components between the two sizes match neither object; they are dropped.
-        free = [cup for cup, centre in cups if not any(cv2.pointPolygonTest(hull, centre, False) >= 0 for _, hull, _ in bins)]
+        free = [cup for cup, centre in cups if not any(cv2.pointPolygonTest(hull, centre, False) >= 0 for _, hull in bins)]
         found_bins = []
-        for b, hull, rect in bins:
-            point = self._next_free_slot(hull, rect, labels, hsv, self.colors.index(b.color), ppm, (h, w))
+        for b, hull in bins:
+            point = self._next_free_slot(hull, labels, hsv, self.colors.index(b.color), ppm, (h, w))
             found_bins.append(Detection(b.type, b.color, b.bbox, b.pixels, point))
         return found_bins + free
 
     @staticmethod
-    def _next_free_slot(hull, rect, labels, hsv, color_index, ppm, size) -> tuple[float, float]:
+    def _next_free_slot(hull, labels, hsv, color_index, ppm, size) -> tuple[float, float]:
         """The free slot nearest the robot's base, as the expert chooses it.
 
         The bin's four slot centres lie at table level around its floor's centre
@@ -131,7 +131,7 @@ class ColorDetector:
         colours clip at full value for floor and cup alike).
         """
         h, w = size
-        floor, axes = bin_floor(hull, rect, (h, w))  # the bin's middle: never under a cup
+        floor, axes = bin_floor(hull, (h, w))  # the bin's middle: never under a cup
         offset = BIN_SLOT_OFFSET * ppm
         slots = [floor + offset * (a * axes[0] + b * axes[1]) for a in (1, -1) for b in (1, -1)]
         base = np.array([w / 2, h / 2 + CAMERA_X * ppm])  # the robot's base, below the image
@@ -162,10 +162,10 @@ class ColorDetector:
         return table, [detections[i] for i in order]
 
 
-def bin_floor(hull: np.ndarray, rect, size: tuple[int, int]) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+def bin_floor(hull: np.ndarray, size: tuple[int, int]) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
     """The table-level centre of a bin (pixels, continuous: pixel i spans [i, i+1]) and
-    its two side directions, from its outline's convex hull (pixel indices) and
-    rotated rectangle.
+    its two side directions (its hull's minimum-area rectangle), from its outline's
+    convex hull (pixel indices).
 
     The camera looks straight down, so a point ``z`` above the table is seen at
     ``H / (H - z)`` times its table-level distance from the principal point. Along a
@@ -178,7 +178,7 @@ def bin_floor(hull: np.ndarray, rect, size: tuple[int, int]) -> tuple[np.ndarray
     h, w = size
     principal = np.array([w / 2, h / 2])
     lift = CAMERA_HEIGHT / (CAMERA_HEIGHT - BIN_WALL_HEIGHT)
-    corners = cv2.boxPoints(rect)
+    corners = cv2.boxPoints(cv2.minAreaRect(hull))
     axes = tuple((e / np.linalg.norm(e)) for e in (corners[1] - corners[0], corners[2] - corners[1]))
     points = hull.reshape(-1, 2).astype(np.float64) + 0.5 - principal  # pixel centres
     centre = np.zeros(2)
