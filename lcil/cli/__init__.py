@@ -34,13 +34,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from lcil.evaluation.precision_bench import PrecisionBenchError
     from lcil.scene.objects import SceneError
     from lcil.training.recipe import TrainError
     from recorders.layout import RecordError
 
     try:
         return args.func(args)
-    except (UsageError, SceneError, RecordError, TrainError) as exc:
+    except (UsageError, SceneError, RecordError, TrainError, PrecisionBenchError) as exc:
         print(f"lcil {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -8,6 +8,7 @@ import tempfile
 from pathlib import Path
 
 from lcil.cli.common import require_checkpoint
+from lcil.evaluation.precision_bench import DEFAULT_FRACTIONS
 from lcil.training.recipe import DATASET, OUTPUT, Recipe
 
 
@@ -16,7 +17,7 @@ def cmd_train(args) -> int:
 
     recipe = Recipe(
         episodes=args.episodes, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
-        num_workers=args.num_workers, seed=args.seed,
+        num_workers=args.num_workers, seed=args.seed, key_weight=args.key_weight,
     )
     dataset, output = Path(args.dataset), Path(args.output)
     check_output(output)  # before recording or copying anything
@@ -87,6 +88,22 @@ def cmd_bench_curve(args) -> int:
     return 0
 
 
+def cmd_bench_precision(args) -> int:
+    from lcil.evaluation.metrics import strict_json
+    from lcil.evaluation.precision_bench import PrecisionBenchError, as_dict, bench_precision, markdown
+
+    require_checkpoint(args.checkpoint, "--checkpoint")
+    try:
+        fractions = tuple(float(f) for f in args.fractions.split(","))
+    except ValueError as exc:
+        raise PrecisionBenchError(f"--fractions must be numbers separated by commas, e.g. 0,0.5,0.9; got {args.fractions!r}") from exc
+    rows = bench_precision(args.checkpoint, args.dataset, args.first_episode, args.episodes, fractions)
+    print(markdown(rows))
+    if args.json:
+        Path(args.json).write_text(strict_json(as_dict(rows), indent=2))
+    return 0
+
+
 def register(sub) -> None:
     tr = sub.add_parser("train", help="train the lcil policy with stock lerobot-train (the make train recipe)")
     tr.add_argument("--dataset", default=str(DATASET))
@@ -100,6 +117,8 @@ def register(sub) -> None:
     tr.add_argument("--lr", type=float, default=Recipe.lr)
     tr.add_argument("--num-workers", type=int, default=Recipe.num_workers)
     tr.add_argument("--seed", type=int, default=Recipe.seed, help="lerobot-train's seed (initial weights, batch order)")
+    tr.add_argument("--key-weight", type=float, default=Recipe.key_weight,
+                    help="weight of the policy's loss on each sub-task's key action (grasp, release)")
     tr.add_argument("--device", default="cpu")
     tr.set_defaults(func=cmd_train)
 
@@ -121,6 +140,18 @@ def register_bench(bench_sub) -> None:
     bl.add_argument("--steps", type=int, default=500, help="lerobot-train steps per window source (0: readers only)")
     bl.add_argument("--json", default=None, help="also write the result as JSON here")
     bl.set_defaults(func=cmd_bench_loader)
+
+    bq = bench_sub.add_parser(
+        "precision", help="teacher-forced: where the policy plans the hand at a grasp or a release, against the demonstration"
+    )
+    bq.add_argument("--checkpoint", default=str(OUTPUT / "checkpoints" / "last" / "pretrained_model"))
+    bq.add_argument("--dataset", default=str(DATASET))
+    bq.add_argument("--first-episode", type=int, default=0)
+    bq.add_argument("--episodes", type=int, default=200, help="recorded episodes read from --first-episode on")
+    bq.add_argument("--fractions", default=",".join(map(str, DEFAULT_FRACTIONS)),
+                    help="frames planned from, as fractions of the way to the key action")
+    bq.add_argument("--json", default=None)
+    bq.set_defaults(func=cmd_bench_precision)
 
     bp = bench_sub.add_parser("policy", help="an lcil checkpoint on single sub-tasks in unseen scenes")
     bp.add_argument("--checkpoint", default=str(OUTPUT / "checkpoints" / "last" / "pretrained_model"))

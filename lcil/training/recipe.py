@@ -39,6 +39,7 @@ class Recipe:
     save_freq: int = 5_000
     log_freq: int = 500
     horizon: int = 16  # the policy's action window (its default), written into the copy
+    key_weight: float = 0.0  # the policy's loss on the key action (the copy's lcil.key_action)
 
     def lerobot_args(self, dataset: Path, repo_id: str, output: Path, device: str) -> list[str]:
         return [
@@ -50,6 +51,7 @@ class Recipe:
             "--policy.scheduler=cosine",
             "--policy.action_window=column",
             f"--policy.horizon={self.horizon}",
+            f"--policy.key_weight={self.key_weight}",
             f"--seed={self.seed}",
         ]
 
@@ -117,7 +119,36 @@ COMMAND_COLUMNS = ("lcil.subtask", "lcil.subtask_start")
 INDEX_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")  # LeRobot's own
 ACTION_WINDOW = "lcil.action_window"
 ACTION_WINDOW_PAD = "lcil.action_window_is_pad"
-COPY_FORMAT = 3  # bump when the copy's content changes, so old copies are rebuilt
+KEY_ACTION = "lcil.key_action"
+KEY_PHASE = "lcil.key_phase"
+COPY_FORMAT = 4  # bump when the copy's content changes, so old copies are rebuilt
+KEY_GRIPPER_CHANGE = 0.01  # m: the gripper command has left its first value: a grasp or a release begins
+
+
+def key_index(gripper: np.ndarray) -> int | None:
+    """A sub-task's key action: the first command whose gripper width has moved from the
+    sub-task's first by more than KEY_GRIPPER_CHANGE (a pick closing, a place opening)."""
+    moved = np.abs(np.asarray(gripper) - gripper[0]) > KEY_GRIPPER_CHANGE
+    return int(np.argmax(moved)) if moved.any() else None
+
+
+def key_actions(
+    actions: np.ndarray, phases: np.ndarray, phase_steps: np.ndarray, segments: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each frame's sub-task key action (N, D) and its phase (N,).
+
+    Action k is the target of frame k + 1, so it sits at phase phi*_k + dphi*. A
+    segment whose gripper never moves takes its last action as its key.
+    """
+    keys = np.empty_like(actions)
+    key_phase = np.empty(len(actions), dtype=np.float32)
+    change = np.flatnonzero(np.diff(segments)) + 1
+    for start, end in zip(np.r_[0, change], np.r_[change, len(actions)]):
+        k = key_index(actions[start:end, -1])
+        k = start + (end - 1 - start if k is None else k)
+        keys[start:end] = actions[k]
+        key_phase[start:end] = phases[k] + phase_steps[k]
+    return keys, key_phase
 
 
 def action_windows(actions: np.ndarray, episodes: np.ndarray, horizon: int) -> tuple[np.ndarray, np.ndarray]:
@@ -159,14 +190,19 @@ def training_copy(root: Path, horizon: int) -> Path:
     # The window in the order modify_features writes rows: data files sorted by path.
     files = sorted((root / "data").glob("*/*.parquet"))
     has_subtasks = "lcil.subtask_index" in info["features"]
-    columns = ["action", "episode_index"] + (["lcil.subtask_index"] if has_subtasks else [])
+    columns = ["action", "lcil.phase", "lcil.phase_step", "episode_index"] + (["lcil.subtask_index"] if has_subtasks else [])
     tables = [pq.read_table(f, columns=columns) for f in files]
     actions = np.concatenate([np.stack(t.column("action").to_numpy(zero_copy_only=False)) for t in tables]).astype(np.float32)
+    phases, steps = (
+        np.concatenate([np.stack(t.column(c).to_numpy(zero_copy_only=False)) for t in tables]).astype(np.float32).reshape(-1)
+        for c in ("lcil.phase", "lcil.phase_step")
+    )
     episodes = np.concatenate([t.column("episode_index").to_numpy() for t in tables])
     subtasks = np.concatenate([t.column(columns[-1]).to_numpy() for t in tables])
     # A window stops at its sub-task's end: in a command episode the next sub-task follows.
     segments = np.concatenate([[0], np.cumsum((np.diff(episodes) != 0) | (np.diff(subtasks) != 0))])
     window, pad = action_windows(actions, segments, horizon)
+    keys, key_phase = key_actions(actions, phases, steps, segments)
     dim = actions.shape[1]
     repo = f"{root.parent.name}/{root.name}"
     modify_features(
@@ -174,6 +210,8 @@ def training_copy(root: Path, horizon: int) -> Path:
         add_features={
             ACTION_WINDOW: (window, {"dtype": "float32", "shape": [horizon, dim], "names": None}),
             ACTION_WINDOW_PAD: (pad, {"dtype": "bool", "shape": [horizon], "names": None}),
+            KEY_ACTION: (keys, {"dtype": "float32", "shape": [dim], "names": None}),
+            KEY_PHASE: (key_phase[:, None], {"dtype": "float32", "shape": [1], "names": None}),
         },
         remove_features=[k for k in info["features"] if k not in (*POLICY_COLUMNS, *COMMAND_COLUMNS, *INDEX_COLUMNS)],
         output_dir=copy,

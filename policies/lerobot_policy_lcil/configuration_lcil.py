@@ -27,8 +27,14 @@ ACTION_WINDOW_PAD = "lcil.action_window_is_pad"
 # the active sub-task's instruction and start time are columns of their own.
 SUBTASK_TEXT = "lcil.subtask"
 SUBTASK_START = "lcil.subtask_start"
+# The sub-task's key action (a pick's first closing command, a place's first opening
+# one) and its phase, on every frame of the sub-task (written by `lcil train` into its
+# training copy): where the hand must be when it grasps or lets go.
+KEY_ACTION = "lcil.key_action"
+KEY_PHASE = "lcil.key_phase"
 LABEL_KEYS = (
     TARGET_SLOT, TARGET_MASK, PHASE, PHASE_STEP, START_STATE, ACTION_WINDOW, ACTION_WINDOW_PAD, SUBTASK_TEXT, SUBTASK_START,
+    KEY_ACTION, KEY_PHASE,
 )
 ACTION_WINDOW_SOURCES = ("delta", "column")
 
@@ -118,6 +124,11 @@ class LcilConfig(PreTrainedConfig):
     phase_step_weight: float = 14.0
     weights_weight: float = 50.0
     trajectory_weight: float = 5.0
+    # The primitive planned from every frame, evaluated at the key action's phase,
+    # against the key action (a loss on where the hand grasps or lets go, not only on
+    # the next 16 steps). Needs the training copy's `lcil.key_action` columns; 0 (the
+    # thesis's loss) reads any lcil dataset.
+    key_weight: float = 0.0
 
     # Optimiser (4.1.1: Adam, lr 1e-4, constant). "cosine" anneals from optimizer_lr
     # to zero after a warm-up, which `make train` uses with a larger peak rate.
@@ -151,6 +162,8 @@ class LcilConfig(PreTrainedConfig):
         for name in ("attention_threshold", "attention_metric_threshold"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ValueError(f"`{name}` must lie strictly between 0 and 1. Got {getattr(self, name)}.")
+        if self.key_weight < 0:
+            raise ValueError(f"`key_weight` must not be negative. Got {self.key_weight}.")
         if self.state_noise_std < 0:
             raise ValueError(f"`state_noise_std` must not be negative. Got {self.state_noise_std}.")
         if self.n_basis < 2:

@@ -36,6 +36,8 @@ from . import dmp
 from .configuration_lcil import (
     ACTION_WINDOW,
     ACTION_WINDOW_PAD,
+    KEY_ACTION,
+    KEY_PHASE,
     PHASE,
     PHASE_STEP,
     START_STATE,
@@ -309,20 +311,58 @@ class LcilPolicy(PreTrainedPolicy):
         pad = _require(batch, ACTION_WINDOW_PAD, (c.horizon,)).to(device).bool()
         return (window - self.action_mean) / (self.action_std + NORMALIZER_EPS), pad
 
+    def _key_action(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        """The sub-task's key action (normalised, (B, D)) and its phase (B,)."""
+        if not self._action_stats:
+            raise MalformedBatchError("key_weight > 0 trains on the dataset's action statistics; build the policy with dataset_stats")
+        if KEY_ACTION not in batch:
+            raise MalformedBatchError(
+                f"key_weight > 0 needs '{KEY_ACTION}' and '{KEY_PHASE}' in the batch: train on lcil train's training "
+                f"copy, which writes them, or set key_weight=0 (keys: {sorted(batch)})"
+            )
+        device = batch[OBS_STATE].device
+        key = _require(batch, KEY_ACTION, (self.state_dim,)).to(device)
+        phase = _require(batch, KEY_PHASE).view(-1).to(device)
+        return (key - self.action_mean) / (self.action_std + NORMALIZER_EPS), phase
+
+    def _labels(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """The recorded labels a training frame is read with: (target slot (B,), start
+        state r_0 (B, D) normalised, tau (B,) seconds into the sub-task, target mask (B, C))."""
+        c = self.config
+        device = batch[OBS_STATE].device
+        target_slot = _require(batch, TARGET_SLOT).long().view(-1).to(device)
+        target_mask = _require(batch, TARGET_MASK, (c.slots,)).to(device)
+        start = (_require(batch, START_STATE, (self.state_dim,)).to(device) - self.state_mean) / self.state_std
+        tau = _require(batch, "timestamp").view(-1).to(device)
+        if SUBTASK_START in batch:  # a command episode: time since the active sub-task began
+            tau = tau - batch[SUBTASK_START].view(-1).to(device)
+        return target_slot, start, tau, target_mask
+
+    @torch.no_grad()
+    def planned_actions(self, batch: dict[str, Tensor], phases: Tensor) -> Tensor:
+        """Teacher-forced: the primitive a recorded frame plans (its demonstrated target,
+        start state and elapsed time, the state as recorded), at ``phases`` (B, K):
+        normalised actions (B, K, D). What ``lcil bench precision`` reads."""
+        c = self.config
+        state = _require(batch, OBS_STATE, (self.state_dim,))
+        table = _require(batch, OBS_ENV_STATE, (c.slots * c.slot_features,))
+        target_slot, start, tau, _ = self._labels(batch)
+        objects, _ = self.model.objects(table)
+        s = self.model.language(
+            _require(batch, OBS_WORD_VECTORS, (c.max_words, c.word_dim)), _require(batch, OBS_WORD_MASK, (c.max_words,))
+        )
+        w, _, _ = self.model.control(start, state, self.model.embedding(objects, target_slot, s), tau)
+        return self.model.primitive(phases.to(state.device, state.dtype), w)
+
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         c = self.config
         state = _require(batch, OBS_STATE, (self.state_dim,))
         table = _require(batch, OBS_ENV_STATE, (c.slots * c.slot_features,))
         device = state.device
         actions, pad = self._action_window(batch)  # B, K, D: steps t .. t+K-1 (normalised)
-        target_slot = _require(batch, TARGET_SLOT).long().view(-1).to(device)
-        target_mask = _require(batch, TARGET_MASK, (c.slots,)).to(device)
+        target_slot, start, tau, target_mask = self._labels(batch)
         phase = _require(batch, PHASE).view(-1).to(device)
         phase_step = _require(batch, PHASE_STEP).view(-1).to(device)
-        start = (_require(batch, START_STATE, (self.state_dim,)).to(device) - self.state_mean) / self.state_std
-        tau = _require(batch, "timestamp").view(-1).to(device)
-        if SUBTASK_START in batch:  # a command episode: time since the active sub-task began
-            tau = tau - batch[SUBTASK_START].view(-1).to(device)
         actions, pad = _within_subtask(actions, pad.to(device), phase, phase_step)
         words = _require(batch, OBS_WORD_VECTORS, (c.max_words, c.word_dim))
         word_mask = _require(batch, OBS_WORD_MASK, (c.max_words,))
@@ -356,8 +396,14 @@ class LcilPolicy(PreTrainedPolicy):
         has_next = valid_actions[:, 1] if c.horizon > 1 else torch.ones_like(phase)
         loss_w = (((w - w_next) ** 2).mean(dim=(1, 2)) * has_next).sum() / has_next.sum().clamp_min(1)
 
+        loss_key = torch.zeros((), device=device)
+        if c.key_weight > 0:
+            key, key_phase = self._key_action(batch)
+            loss_key = F.mse_loss(self.model.primitive(key_phase, w), key)
+
         loss = (
-            c.attention_weight * loss_att
+            c.key_weight * loss_key
+            + c.attention_weight * loss_att
             + c.phase_weight * loss_phase
             + c.phase_step_weight * loss_step
             + c.weights_weight * loss_w
@@ -373,6 +419,7 @@ class LcilPolicy(PreTrainedPolicy):
             "loss_phase_step": loss_step.item(),
             "loss_weights": loss_w.item(),
             "loss_trajectory": loss_traj.item(),
+            "loss_key": loss_key.item(),
             "attention_accuracy": att_ok.item(),
             "next_action_error": next_err.item(),
         }

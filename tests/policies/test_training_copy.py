@@ -25,10 +25,13 @@ from lcil.training.recipe import (
     ACTION_WINDOW,
     ACTION_WINDOW_PAD,
     INDEX_COLUMNS,
+    KEY_ACTION,
+    KEY_PHASE,
     POLICY_COLUMNS,
     Recipe,
     TrainError,
     action_windows,
+    key_actions,
     train,
     training_copy,
 )
@@ -55,6 +58,22 @@ def test_a_window_repeats_the_episodes_last_action_and_marks_it_as_padding():
         action_windows(actions, episodes[:-1], 3)
 
 
+def test_every_frame_carries_its_sub_tasks_key_action_and_phase():
+    # A pick (open, then closing from frame 4), a place (closed, opening from frame 8), and
+    # a segment whose gripper never moves (its last action is its key).
+    actions = np.zeros((13, 2), dtype=np.float32)
+    actions[:, 0] = np.arange(13)
+    actions[:, 1] = [0.08, 0.08, 0.08, 0.075, 0.06, 0.0, 0.0, 0.0, 0.03, 0.065, 0.02, 0.02, 0.02]
+    segments = np.array([0] * 5 + [1] * 5 + [2] * 3)
+    phases = np.r_[np.arange(5) / 4, np.arange(5) / 4, np.arange(3) / 2].astype(np.float32)
+    steps = np.r_[np.full(10, 0.25), np.full(3, 0.5)].astype(np.float32)
+    keys, key_phase = key_actions(actions, phases, steps, segments)
+    np.testing.assert_array_equal(keys[:5, 0], 4)  # 7.5 cm is not yet closing: 6 cm is
+    np.testing.assert_array_equal(keys[5:10, 0], 8)
+    np.testing.assert_array_equal(keys[10:, 0], 12)
+    np.testing.assert_allclose(key_phase, [1.25] * 5 + [1.0] * 5 + [1.5] * 3)  # phi*_k + dphi*
+
+
 def test_the_copy_holds_what_lerobots_delta_window_reads_for_every_frame(tiny_dataset, copy):
     delta = LeRobotDataset(
         "lcil/tiny", root=tiny_dataset, delta_timestamps={"action": [k / 10 for k in range(16)]}, video_backend="pyav"
@@ -67,12 +86,21 @@ def test_the_copy_holds_what_lerobots_delta_window_reads_for_every_frame(tiny_da
         assert torch.equal(a["action_is_pad"], b[ACTION_WINDOW_PAD]), i
         assert torch.equal(a["observation.state"], b["observation.state"]) and a["task"] == b["task"]
     assert bool(rows[len(rows) - 1][ACTION_WINDOW_PAD][1:].all())  # the last frame's window is all padding
+    # Each frame's key action is its episode's first gripper move, at that action's phase.
+    for e in range(rows.meta.total_episodes):
+        ep = rows.meta.episodes[e]
+        frames = [rows[i] for i in range(ep["dataset_from_index"], ep["dataset_to_index"])]
+        grip = np.array([float(f["action"][7]) for f in frames])
+        k = int(np.argmax(np.abs(grip - grip[0]) > 0.01))
+        for f in frames:
+            assert torch.equal(f[KEY_ACTION], frames[k]["action"]), e
+            assert float(f[KEY_PHASE]) == pytest.approx(float(frames[k]["lcil.phase"]) + float(frames[k]["lcil.phase_step"]))
 
 
 def test_the_copy_keeps_only_the_policys_columns_and_leaves_the_recording_alone(tiny_dataset, copy):
     recorded = json.loads((tiny_dataset / "meta" / "info.json").read_text())["features"]
     kept = json.loads((copy / "meta" / "info.json").read_text())["features"]
-    assert set(kept) == {*POLICY_COLUMNS, *INDEX_COLUMNS, ACTION_WINDOW, ACTION_WINDOW_PAD}
+    assert set(kept) == {*POLICY_COLUMNS, *INDEX_COLUMNS, ACTION_WINDOW, ACTION_WINDOW_PAD, KEY_ACTION, KEY_PHASE}
     assert kept[ACTION_WINDOW]["shape"] == [16, recorded["action"]["shape"][0]]
     assert "observation.images.top" in recorded and ACTION_WINDOW not in recorded
     assert not (copy / "videos").exists()
@@ -118,6 +146,32 @@ def test_the_policy_scores_a_batch_the_same_from_either_window(tiny_dataset, cop
         assert by_column[1][key] == pytest.approx(value, rel=1e-5, abs=1e-7), key
 
 
+def test_the_key_loss_scores_the_primitive_at_the_key_phase(tiny_dataset, copy):
+    indices = [0, 5, 17, 40, 63]
+    plain = _loss(copy, "lcil/tiny_train", indices, action_window="column")
+    keyed = _loss(copy, "lcil/tiny_train", indices, action_window="column", key_weight=5.0)
+    assert plain[1]["loss_key"] == 0.0 and keyed[1]["loss_key"] > 0.0
+    assert keyed[0] == pytest.approx(plain[0] + 5.0 * keyed[1]["loss_key"], rel=1e-5)
+    # By hand: the primitive planned from each frame, at its key phase, against its key action.
+    register_third_party_plugins()
+    torch.manual_seed(0)
+    meta = LeRobotDatasetMetadata("lcil/tiny_train", root=copy)
+    cfg = make_policy_config("lcil", device="cpu", action_window="column", key_weight=5.0)
+    policy = make_policy(cfg, ds_meta=meta)
+    pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
+    ds = LeRobotDataset("lcil/tiny_train", root=copy, video_backend="pyav")
+    batch = pre(torch.utils.data.default_collate([ds[i] for i in indices]))
+    policy.eval()  # no state noise: the plan from the recorded state
+    planned = policy.planned_actions(batch, batch[KEY_PHASE].view(-1, 1))[:, 0]
+    key = (batch[KEY_ACTION] - policy.action_mean) / (policy.action_std + 1e-8)
+    with torch.no_grad():
+        assert policy.forward(batch)[1]["loss_key"] == pytest.approx(torch.mean((planned - key) ** 2).item(), rel=1e-5)
+    with pytest.raises(MalformedBatchError, match="lcil.key_action"):
+        _loss(tiny_dataset, "lcil/tiny", indices, key_weight=5.0)  # the recording has no key columns
+    with pytest.raises(ValueError, match="key_weight"):
+        make_policy_config("lcil", key_weight=-1.0)
+
+
 def test_a_window_of_the_wrong_width_or_an_unknown_source_is_a_clear_error(copy):
     with pytest.raises(ValueError, match="action_window"):
         LcilConfig(action_window="rows")
@@ -137,6 +191,7 @@ def test_lerobot_train_runs_on_the_copy_and_lcil_train_on_the_first_episodes(tin
     config = json.loads((out / "checkpoints" / "last" / "pretrained_model" / "train_config.json").read_text())
     assert config["dataset"]["episodes"] == list(range(8))
     assert config["seed"] == 7 and config["policy"]["action_window"] == "column"
+    assert config["policy"]["key_weight"] == Recipe.key_weight
     assert config["dataset"]["root"].endswith("tiny_train")
 
 
