@@ -301,20 +301,22 @@ class LcilPolicy(PreTrainedPolicy):
         c = self.config
         if c.action_window == "delta":
             return _require(batch, ACTION, (c.horizon, self.state_dim)), _require(batch, "action_is_pad", (c.horizon,))
-        if not self._action_stats:
-            raise MalformedBatchError(
-                "action_window='column' trains on the dataset's action statistics; build the policy with "
-                "dataset_stats (lerobot-train does)"
-            )
         device = batch[OBS_STATE].device
         window = _require(batch, ACTION_WINDOW, (c.horizon, self.state_dim)).to(device)
         pad = _require(batch, ACTION_WINDOW_PAD, (c.horizon,)).to(device).bool()
-        return (window - self.action_mean) / (self.action_std + NORMALIZER_EPS), pad
+        return self._normalised_action(window, "action_window='column'"), pad
+
+    def _normalised_action(self, action: Tensor, what: str) -> Tensor:
+        """A column of actions the batch carries past LeRobot's normaliser, normalised
+        as that step normalises ``action``; ``what`` names the option that reads it."""
+        if not self._action_stats:
+            raise MalformedBatchError(
+                f"{what} trains on the dataset's action statistics; build the policy with dataset_stats (lerobot-train does)"
+            )
+        return (action - self.action_mean) / (self.action_std + NORMALIZER_EPS)
 
     def _key_action(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
         """The sub-task's key action (normalised, (B, D)) and its phase (B,)."""
-        if not self._action_stats:
-            raise MalformedBatchError("key_weight > 0 trains on the dataset's action statistics; build the policy with dataset_stats")
         if KEY_ACTION not in batch:
             raise MalformedBatchError(
                 f"key_weight > 0 needs '{KEY_ACTION}' and '{KEY_PHASE}' in the batch: train on lcil train's training "
@@ -323,7 +325,7 @@ class LcilPolicy(PreTrainedPolicy):
         device = batch[OBS_STATE].device
         key = _require(batch, KEY_ACTION, (self.state_dim,)).to(device)
         phase = _require(batch, KEY_PHASE).view(-1).to(device)
-        return (key - self.action_mean) / (self.action_std + NORMALIZER_EPS), phase
+        return self._normalised_action(key, "key_weight > 0"), phase
 
     def _labels(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """The recorded labels a training frame is read with: (target slot (B,), start
