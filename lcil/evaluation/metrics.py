@@ -69,6 +69,7 @@ def summarize(outcomes) -> dict:
 def _group(outcomes) -> dict:
     c = Counter()
     retry_reasons = Counter()
+    falls = Counter()  # strict-place failures by when the cup stopped standing (scoring.FALLS)
     offsets: list[float] = []  # mm, each final place's release from its slot
     for o in outcomes:
         c["commands"] += 1
@@ -104,6 +105,8 @@ def _group(outcomes) -> dict:
             c[f"{s.action}_ok"] += bool(s.success)
             if s.action == "place":
                 c["place_strict_ok"] += bool(s.success_strict)
+                if getattr(s, "fell", None) is not None:
+                    falls[s.fell] += 1
                 if s.release_offset_mm is not None:
                     offsets.append(float(s.release_offset_mm))
         picks = [s for s in subs if s.action == "pick"]
@@ -145,6 +148,9 @@ def _group(outcomes) -> dict:
         "retry_reasons": dict(retry_reasons),
         # How precisely the cups were let go: the tool centre to the slot at release (mm).
         "release_offset_mm": _spread(offsets),
+        # Where the strict places were lost: the cup never stood in its bin after its
+        # release, or stood and was knocked over by a later pick or place, or settling.
+        "place_falls": dict(falls),
     }
     metrics["counts"] = dict(c)
     return metrics

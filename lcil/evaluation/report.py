@@ -127,6 +127,16 @@ def write_report(metrics: dict, failures: list[dict], out: Path) -> Path:
             "(a 5 cm cup has 12.5 mm to its slot's wall or its neighbour).",
             "",
         ]
+    falls = metrics["overall"].get("place_falls", {})
+    if falls:
+        said = {"release": "never stood in the bin after its release", "pick": "knocked over during a later pick",
+                "place": "knocked over during a later place", "settle": "fell while the scene settled"}
+        lines += [
+            "Places not standing at the end, by when the cup stopped standing in its bin: "
+            + "; ".join(f"{said.get(k, k)} {n}" for k, n in sorted(falls.items(), key=lambda kv: -kv[1]))
+            + " (each failure's moment and the hand's distance are in failures.json).",
+            "",
+        ]
     if metrics.get("constructions"):
         lines += [
             "## Natural commands by construction",

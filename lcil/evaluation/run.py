@@ -147,6 +147,7 @@ def evaluate(
     failures = [
         {"seed": o.seed, "kind": o.kind, "construction": o.construction, "command": o.command, "module": blame(o),
          "reason": o.failure, "release_offsets_mm": [s.release_offset_mm for s in o.subtasks if s.action == "place"],
+         "falls": [s.fell_detail for s in o.subtasks if s.fell is not None],
          **({"perturbations": o.perturbations} if perturb else {})}
         for o in outcomes
         if not o.completed

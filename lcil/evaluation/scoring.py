@@ -30,6 +30,20 @@ from lcil.sim.panda import DEFAULT_VISUAL
 from lcil.sim.table_top import CameraConfig, TableTop
 
 SETTLE_SECONDS = 1.0  # before judging where the cups ended up
+# When a place's cup stopped standing in its bin: it never stood there after its release;
+# it stood and was knocked over during a later pick or place; it fell while the scene
+# settled after the last step.
+FALLS = ("release", "pick", "place", "settle")
+
+
+@dataclass
+class _Placed:
+    """A placed cup the scorer watches until the command ends."""
+
+    sub: "SubTaskOutcome"
+    cup: int | None
+    bins: list[int]
+    stood: bool = False  # seen standing in one of ``bins`` since its release
 
 
 @dataclass
@@ -49,6 +63,10 @@ class SubTaskOutcome:
     # place: at release, the tool centre's distance (mm, seen from above) to the free slot
     # the expert would have used in the nearest bin the words fit
     release_offset_mm: float | None = None
+    # place: when its cup stopped standing in a bin the words fit (None: it stands at the
+    # end); one of FALLS, with the moment and the hand's whereabouts in ``fell_detail``
+    fell: str | None = None
+    fell_detail: str | None = None
 
     @property
     def succeeded(self) -> bool:
@@ -108,7 +126,8 @@ class CommandOutcome:
             "completed": self.completed,
             "failure": self.failure,
             "subtasks": [
-                {"text": s.text, "success": s.success, "success_strict": s.success_strict, "steps": s.steps, "reason": s.reason}
+                {"text": s.text, "success": s.success, "success_strict": s.success_strict, "steps": s.steps, "reason": s.reason,
+                 "fell": s.fell}
                 for s in self.subtasks
             ],
         }
@@ -228,7 +247,7 @@ class Scorer:
         self.sim, self.outcome = sim, outcome
         self.controller = None  # set before the run; its attention (if any) is read on the first step
         self.held: int | None = None  # the cup the last pick lifted
-        self.places: list[tuple[SubTaskOutcome, int | None, list[int]]] = []  # outcome, cup, bins the words fit
+        self.places: list[_Placed] = []  # each place's outcome, cup and the bins its words fit
         self._fits: list[int] = []
         self._release_seen = False
         self._looks = 0
@@ -255,6 +274,7 @@ class Scorer:
 
     def step(self, state: StateRecord, world: SimWorld) -> None:
         step: RunStep = state.subtask
+        self._watch_places(state)
         attention = getattr(self.controller, "attention", None)
         if state.steps == 1 and attention is not None:  # the policy scores the objects on its first step
             self._judge_attention(self.outcome.subtasks[-1], np.asarray(attention), world.slot_objects)
@@ -280,7 +300,8 @@ class Scorer:
                 # The machine ended the state on the step the gripper opened, before the
                 # pads had left the cup: judge the release where the gripper is now.
                 self._judge_release(sub)
-            self.places.append((sub, self.held, list(self._fits)))
+            self.places.append(_Placed(sub, self.held, list(self._fits)))
+            self._watch_places(state)  # a cup set down upright stands from here
             if not self._release_seen and sub.reason is None:
                 sub.reason = "place: the cup was never released"
             self.held = None
@@ -305,10 +326,42 @@ class Scorer:
         sub.success = checks.over_any_bin(self.sim, self._fits)
         sub.release_offset_mm = checks.release_offset(self.sim, self._fits, self.held)
 
+    def _standing(self, placed: _Placed) -> bool:
+        return placed.cup is not None and any(checks.cup_in_bin(self.sim, placed.cup, b) for b in placed.bins)
+
+    def _watch_places(self, state: StateRecord) -> None:
+        """Every step: which placed cups stand in their bins, and the moment one that stood
+        stops (knocked by the hand, or by the next cup put down beside it)."""
+        for placed in self.places:
+            if self._standing(placed):
+                placed.stood = True
+                placed.sub.fell = placed.sub.fell_detail = None  # knocked, but it stands again
+            elif placed.stood and placed.sub.fell is None:
+                step: RunStep = state.subtask
+                c = self.sim.object_state(placed.cup).position
+                hand = self.sim.tcp_position()
+                placed.sub.fell = step.action
+                placed.sub.fell_detail = (
+                    f"knocked over during {step.action} '{step.text}' at its step {state.steps}, the hand "
+                    f"{1000 * float(np.hypot(*(hand[:2] - c[:2]))):.0f} mm from it and {1000 * float(hand[2]):.0f} mm "
+                    "above the table"
+                )
+
     def judge_places(self) -> None:
-        """The strict place: after the whole command, each placed cup stands in its bin."""
-        for sub, cup, bins in self.places:
-            sub.success_strict = cup is not None and any(checks.cup_in_bin(self.sim, cup, b) for b in bins)
-            if not sub.success_strict and sub.reason is None:
+        """The strict place: after the whole command, each placed cup stands in its bin;
+        for one that does not, when it stopped standing there."""
+        for placed in self.places:
+            sub, cup = placed.sub, placed.cup
+            sub.success_strict = self._standing(placed)
+            if sub.success_strict:
+                sub.fell = sub.fell_detail = None
+                continue
+            if sub.fell is None:
+                sub.fell = "settle" if placed.stood else "release"
+                sub.fell_detail = (
+                    "fell after the last step, while the scene settled" if placed.stood
+                    else "never stood in the bin after its release"
+                )
+            if sub.reason is None:
                 where = "" if cup is None else f" (at {np.round(self.sim.object_state(cup).position[:2], 3).tolist()})"
-                sub.reason = f"place: the cup is not standing in the bin at the end{where}"
+                sub.reason = f"place: the cup is not standing in the bin at the end{where}; {sub.fell_detail}"

@@ -178,3 +178,50 @@ def test_the_release_offset_is_the_hands_distance_to_the_free_slot():
     assert abs(o.subtasks[1].release_offset_mm - 1000 * math.hypot(x - sx, y - sy)) < 3.0
     spread = summarize([expert, o])["overall"]["release_offset_mm"]
     assert spread["n"] == 2 and spread["max"] == o.subtasks[1].release_offset_mm
+
+
+TWO_CUPS = "put one red cup and one blue cup in the green bin"
+
+
+def sweep_through(cup, then):
+    """Lower the closed hand beside a standing cup, sweep it through the cup's top, then
+    go on with ``then`` (a pick): knocks the cup over."""
+
+    def table(sim):
+        x, y, _ = (float(v) for v in sim.object_state(cup).position)
+        yaw = natural_yaw(x, y)
+        return [
+            Waypoint((x - 0.07, y, APPROACH_Z), yaw, CLOSED),
+            Waypoint((x - 0.07, y, GRASP_Z), yaw, CLOSED),
+            Waypoint((x + 0.07, y, GRASP_Z), yaw, CLOSED, seconds=0.5),
+            Waypoint((x + 0.07, y, APPROACH_Z), yaw, OPEN),
+        ] + then(sim)
+
+    return table
+
+
+def test_each_lost_place_says_when_its_cup_stopped_standing():
+    """A cup set down over the bin's wall never stands in it (release); one that stood
+    and was swept over by the next pick is blamed on that pick, with the hand beside it;
+    cups that stand at the end carry no fall."""
+    o = run(pick_cup(RED), release_at(BIN_X + BIN_INNER_HALF - 0.010, BIN_Y, GRASP_Z + 0.058))
+    assert o.subtasks[1].fell == "release"
+    assert o.subtasks[1].reason.endswith("never stood in the bin after its release")
+
+    knocked = score_command(
+        SCENE, TWO_CUPS,
+        lambda sim: ScriptedMistakes(sim, [pick_cup(RED), place_as_the_expert, sweep_through(RED, pick_cup(BLUE)), place_as_the_expert]),
+    )
+    red = knocked.subtasks[1]
+    assert [s.success for s in knocked.subtasks] == [True, True, True, True]  # every thesis verdict passes
+    assert (red.success_strict, red.fell) == (False, "pick")
+    assert red.fell_detail.startswith("knocked over during pick 'pick up the blue cup' at its step ")
+    assert red.reason.endswith(red.fell_detail)
+    hand_mm = int(red.fell_detail.split("the hand ")[1].split(" mm")[0])
+    assert hand_mm < 80  # the pads were at the cup when it went
+    falls = summarize([o, knocked])["overall"]["place_falls"]
+    assert falls["pick"] == 1 and falls["release"] == 1 + (knocked.subtasks[3].fell == "release")
+
+    expert = score_command(SCENE, TWO_CUPS, "expert")
+    assert expert.completed and all(s.fell is None for s in expert.subtasks)
+    assert summarize([expert])["overall"]["place_falls"] == {}
