@@ -138,6 +138,7 @@ def write_card(root: Path, repo_id: str, context: dict) -> Path:
         whole,
         "",
         *_robot_section(context),
+        *_scenes_section(context),
         "## Features",
         "",
         "| key | dtype | shape | meaning |",
@@ -237,6 +238,25 @@ def _logs_line(context: dict, root: Path) -> str:
     if logs:
         return f"Each command's MCAP log ({logs} in all) is in the sibling folder `{folder.name}/`."
     return "No MCAP logs lie next to this copy of the dataset."
+
+
+def _scenes_section(context: dict) -> list[str]:
+    """What the scenes hold, from the recording runs' settings."""
+    scenes = [r.get("settings", {}).get("scene", {}) for r in context.get("runs", [])]
+    prefill = sorted({float(sc.get("prefill", 0.0)) for sc in scenes} or {0.0})
+    said = ", ".join(f"{p:g}" for p in prefill)
+    return [
+        "## Scenes",
+        "",
+        "- 1-4 loose cups and 1-3 bins of distinct colours (at most six objects on the object table), "
+        "laid out at random per scene seed.",
+        f"- Bins that start with cups in them: each bin, with probability {said} (`lcil record --prefill`), starts "
+        "with 1-3 cups standing in random slots, a few mm off their centres. They are the bin's contents: no "
+        "command moves them, the object table does not list them, and a bin's action point is its next free slot. "
+        "They make places into fuller bins (a command's later places) as common in the data as first places; "
+        "0 gives the thesis's empty bins.",
+        "",
+    ]
 
 
 def _robot_section(context: dict) -> list[str]:

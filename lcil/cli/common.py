@@ -35,12 +35,20 @@ def parse_image_size(text: str) -> tuple[int, int]:
 
 
 def add_scene_options(p: argparse.ArgumentParser) -> None:
+    from lcil.scene.sampler import RECORD_PREFILL
+
     g = p.add_argument_group("scene")
     g.add_argument("--cups", default="1-4", help="cups per scene, a number or MIN-MAX (default 1-4)")
     g.add_argument("--bins", default="1-3", help="bins per scene, a number or MIN-MAX (default 1-3)")
     g.add_argument("--max-objects", type=int, default=6, help="most objects in one scene (default 6)")
     g.add_argument("--cup-colors", default="red,green,blue,yellow", help="comma-separated cup colours")
     g.add_argument("--bin-colors", default="red,green,blue,yellow", help="comma-separated bin colours")
+    g.add_argument(
+        "--prefill",
+        type=float,
+        default=RECORD_PREFILL,
+        help=f"chance that each bin starts with 1-3 cups already in it (default {RECORD_PREFILL}; 0: empty bins, the thesis's scenes)",
+    )
     g.add_argument("--image-size", default="240x320", help="top camera HEIGHTxWIDTH (up to 320x569, the thesis's)")
     g.add_argument("--fps", type=int, default=10, help="control and frame rate (default 10)")
     g.add_argument(
@@ -73,6 +81,7 @@ def demo_settings(args, split: str = "train"):
         max_objects=args.max_objects,
         cup_colors=parse_colors(args.cup_colors),
         bin_colors=parse_colors(args.bin_colors),
+        prefill=args.prefill,
     )
     h, w = parse_image_size(args.image_size)
     if args.fps < 1 or 500 % args.fps:

@@ -23,10 +23,14 @@ def cmd_train(args) -> int:
     check_output(output)  # before recording or copying anything
     have = episodes_in(dataset)
     if have < recipe.episodes:
+        from lcil.demos.rollout import DemoSettings
+        from lcil.scene.sampler import RECORD_PREFILL, SceneConfig
         from recorders.record import RecordRequest, record
 
         print(f"lcil train: {dataset} has {have} episodes; recording {recipe.episodes - have} more", file=sys.stderr)
-        record(RecordRequest(out=dataset, episodes=recipe.episodes - have, workers=os.cpu_count() or 1, argv="lcil train (top-up)"))
+        settings = DemoSettings(scene=SceneConfig(prefill=RECORD_PREFILL))  # lcil record's defaults
+        record(RecordRequest(out=dataset, episodes=recipe.episodes - have, workers=os.cpu_count() or 1,
+                             argv="lcil train (top-up)", settings=settings))
     checkpoint = train(recipe, dataset, output, device=args.device)
     print(f"trained checkpoint: {checkpoint}")
     return 0

@@ -76,7 +76,7 @@ def _home_distance(scene: SceneSpec, i: int) -> float:
 
 def expand_parts(parts: tuple[Part, ...], scene: SceneSpec) -> list[SubTask]:
     """Pick and place steps; picks go to the matching cup nearest the gripper's home."""
-    remaining = sorted(scene.cups, key=lambda i: (_home_distance(scene, i), i))
+    remaining = sorted(scene.loose_cups, key=lambda i: (_home_distance(scene, i), i))
     bins = {scene.objects[i].color: i for i in scene.bins}
     out: list[SubTask] = []
 

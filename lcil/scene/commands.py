@@ -93,7 +93,7 @@ def expand(command: Command, scene: SceneSpec) -> list[SubTask]:
         raise UnsatisfiableCommand(
             f"the command names {command.bin.singular()} but the scene has {len(bins)} matching bins"
         )
-    remaining = set(scene.cups)
+    remaining = set(scene.loose_cups)
     subtasks: list[SubTask] = []
     place = ObjectPhrase("bin", command.bin.color)
     for phrase in command.cups:
@@ -126,18 +126,20 @@ def satisfiable_commands(scene: SceneSpec, kind: str) -> list[Command]:
 
     Sorting: "put all the X cups in the Z bin"; kitting: "put n_X X cups (and n_Y Y cups)
     in the Z bin". X, Y and Z are optional colours; "the bin" without a colour only
-    when there is one bin.
+    when there is one bin. Only cups outside the bins are moved, and no more than the
+    bin has room for (a scene may start with cups in a bin).
     """
-    cup_colors = sorted({scene.objects[i].color for i in scene.cups})
-    count = {c: sum(scene.objects[i].color == c for i in scene.cups) for c in cup_colors}
-    bins = [ObjectPhrase("bin", scene.objects[i].color) for i in scene.bins]
+    cups = scene.loose_cups
+    cup_colors = sorted({scene.objects[i].color for i in cups})
+    count = {c: sum(scene.objects[i].color == c for i in cups) for c in cup_colors}
+    bins = [(ObjectPhrase("bin", scene.objects[i].color), scene.room(i)) for i in scene.bins]
     if len(bins) == 1:
-        bins.append(ObjectPhrase("bin", None))
+        bins.append((ObjectPhrase("bin", None), bins[0][1]))
     if kind == "sorting":
         groups = [(ObjectPhrase("cup", c, None),) for c in cup_colors]
         groups.append((ObjectPhrase("cup", None, None),))
     elif kind == "kitting":
-        groups = [(ObjectPhrase("cup", None, n),) for n in range(1, len(scene.cups) + 1)]
+        groups = [(ObjectPhrase("cup", None, n),) for n in range(1, len(cups) + 1)]
         for c in cup_colors:
             groups += [(ObjectPhrase("cup", c, n),) for n in range(1, count[c] + 1)]
         for a in cup_colors:
@@ -150,11 +152,20 @@ def satisfiable_commands(scene: SceneSpec, kind: str) -> list[Command]:
                     ]
     else:
         raise ValueError(f"unknown command kind {kind!r}; expected 'sorting' or 'kitting'")
-    return [Command(kind, g, b) for g in groups for b in bins]
+
+    def moved(group) -> int:  # cups a group of phrases moves ("all the red cups": every loose red one)
+        return sum(p.count if p.count is not None else count[p.color] if p.color else len(cups) for p in group)
+
+    return [Command(kind, g, b) for g in groups for b, room in bins if moved(g) <= room]
 
 
 def draw_command(scene: SceneSpec, rng: np.random.Generator, kind: str | None = None) -> Command:
     """A random satisfiable command for the scene; the kind is drawn too unless given."""
+    drawn = kind is None
     kind = kind or ("sorting", "kitting")[int(rng.integers(2))]
     options = satisfiable_commands(scene, kind)
+    if not options and drawn:  # sorting, where each bin is too full for the cups of any colour
+        options = satisfiable_commands(scene, "kitting")
+    if not options:
+        raise UnsatisfiableCommand(f"scene {scene.seed} allows no {kind if not drawn else 'sorting or kitting'} command")
     return options[int(rng.integers(len(options)))]

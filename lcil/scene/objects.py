@@ -122,6 +122,14 @@ class ObjectSpec(Coloured):
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         return self.x + c * sx - s * sy, self.y + s * sx + c * sy
 
+    def holds(self, x: float, y: float) -> bool:
+        """(x, y) lies inside this bin's walls, seen from above."""
+        if self.type != "bin":
+            return False
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        dx, dy = x - self.x, y - self.y
+        return max(abs(c * dx + s * dy), abs(-s * dx + c * dy)) < BIN_INNER_HALF
+
 
 @dataclass(frozen=True)
 class SceneSpec:
@@ -139,6 +147,18 @@ class SceneSpec:
     @property
     def bins(self) -> list[int]:
         return [i for i, o in enumerate(self.objects) if o.type == "bin"]
+
+    @property
+    def loose_cups(self) -> list[int]:
+        """The cups on the table outside every bin: what a command can move (a cup a
+        scene starts with inside a bin is that bin's contents)."""
+        bins = [self.objects[i] for i in self.bins]
+        return [i for i in self.cups if not any(b.holds(self.objects[i].x, self.objects[i].y) for b in bins)]
+
+    def room(self, bin_index: int) -> int:
+        """Free slots of a bin: its capacity less the cups the scene starts with in it."""
+        b = self.objects[bin_index]
+        return BIN_CAPACITY - sum(b.holds(self.objects[i].x, self.objects[i].y) for i in self.cups)
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -1,7 +1,8 @@
 """Seeded random table-top scenes (thesis section 4.1.2), as plain data.
 
 1-4 cups, 1-3 bins of distinct colours, at most six objects, random poses with
-enough free space around every object for the open gripper to reach it.
+enough free space around every object for the open gripper to reach it. Recorded
+scenes may also start with cups standing in their bins (``SceneConfig.prefill``).
 """
 
 from __future__ import annotations
@@ -35,6 +36,12 @@ MAX_CUPS = 4  # every cup must fit one bin's 2 x 2 slots (kitting puts all in on
 MAX_BINS = 3
 MAX_OBJECTS = 6
 
+# What `lcil record` (and `lcil train`'s top-up) use: each bin starts with cups in it
+# half the time, which evens out the places by how full their bin is (first place of a
+# command 36 %, into a bin with 1, 2, 3 cups 27, 21, 16 %, against 63, 25, 9, 2 % with
+# empty bins, over 2,000 sub-task episodes).
+RECORD_PREFILL = 0.5
+
 # Independent random streams per split: "train" scene 5 and "eval" scene 5 differ,
 # so evaluation scenes never repeat a training scene, whatever seeds are chosen.
 SPLITS = {"train": 0, "eval": 1}
@@ -51,6 +58,13 @@ class SceneConfig:
     max_objects: int = MAX_OBJECTS
     cup_colors: tuple[str, ...] = DEFAULT_CUP_COLORS
     bin_colors: tuple[str, ...] = DEFAULT_BIN_COLORS
+    # The chance that a bin starts with 1-3 cups already standing in it (random slots,
+    # a few mm off their centres, as a policy leaves them). 0: the thesis's empty bins.
+    # Training data: the later places of a command, into a bin that already holds cups,
+    # are otherwise rare in the demonstrations and the policy's least precise
+    # (BENCHMARKS.md, issue 13). Those cups are the bin's contents: no command moves
+    # them, and the object table does not list them.
+    prefill: float = 0.0
 
     def __post_init__(self) -> None:
         for c in (*self.cup_colors, *self.bin_colors):
@@ -77,6 +91,8 @@ class SceneConfig:
                 f"{self.max_bins} bins need as many distinct bin colours; got {len(self.bin_colors)}: "
                 f"{', '.join(self.bin_colors)}"
             )
+        if not 0.0 <= self.prefill <= 1.0:
+            raise SceneError(f"prefill is a probability in [0, 1]; got {self.prefill}")
         if not 2 <= self.max_objects <= MAX_OBJECTS:
             raise SceneError(f"max_objects must be in 2..{MAX_OBJECTS}; got {self.max_objects}")
         if self.min_cups + self.min_bins > self.max_objects:
@@ -119,8 +135,30 @@ def sample_scene(seed: int, config: SceneConfig | None = None, split: str = "tra
         if _place_all(rng, bin_colors, bins, _sample_bin) and _place_all(
             rng, cup_colors, cups, lambda r, c: _sample_cup(r, c, bins, cups)
         ):
-            return SceneSpec(objects=tuple(cups + bins), seed=seed, split=split)
+            inside = _prefill(seed, split, config, bins) if config.prefill > 0 else []
+            return SceneSpec(objects=tuple(cups + inside + bins), seed=seed, split=split)
     raise SceneError(f"could not lay out {n_cups} cups and {n_bins} bins without collisions")
+
+
+PREFILL_MAX = BIN_CAPACITY - 1  # a bin keeps room for at least one more cup
+PREFILL_JITTER = 0.004  # metres: a placed cup's offset from its slot's centre, at most
+
+
+def _prefill(seed: int, split: str, config: SceneConfig, bins: list[ObjectSpec]) -> list[ObjectSpec]:
+    """Cups standing in the bins at the start. A stream of its own: the loose objects of
+    a seed are the same with and without it."""
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), SPLITS[split], 5]))
+    out = []
+    for b in bins:
+        if rng.random() >= config.prefill:
+            continue
+        k = int(rng.integers(1, PREFILL_MAX + 1))
+        for slot in rng.permutation(BIN_CAPACITY)[:k]:
+            x, y = b.bin_slot_xy(int(slot))
+            r, a = PREFILL_JITTER * math.sqrt(rng.random()), rng.uniform(-math.pi, math.pi)
+            color = config.cup_colors[int(rng.integers(len(config.cup_colors)))]
+            out.append(ObjectSpec("cup", color, x + r * math.cos(a), y + r * math.sin(a), float(rng.uniform(-math.pi, math.pi))))
+    return out
 
 
 def _place_all(rng, colors, placed, sample_one) -> bool:

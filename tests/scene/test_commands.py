@@ -76,3 +76,51 @@ def test_every_generated_command_is_satisfiable(seed):
             assert len(subs) == 2 * len(picks)
     cmd = draw_command(scene, np.random.default_rng(seed))
     assert cmd.kind in ("sorting", "kitting")
+
+
+# Two loose cups and a green bin that starts with three cups in it (one free slot).
+FULLISH = SceneSpec(
+    objects=(
+        ObjectSpec("cup", "red", 0.40, 0.20),
+        ObjectSpec("cup", "red", 0.35, -0.10),
+        *(ObjectSpec("cup", "blue", 0.55 + dx, -0.20 + dy) for dx, dy in ((0.0375, 0.0375), (-0.0375, 0.0375), (0.0375, -0.0375))),
+        ObjectSpec("bin", "green", 0.55, -0.20),
+        ObjectSpec("bin", "yellow", 0.60, 0.10),
+    )
+)
+
+
+def test_commands_move_only_loose_cups_and_only_as_many_as_the_bin_has_room_for():
+    assert FULLISH.loose_cups == [0, 1] and [FULLISH.room(b) for b in FULLISH.bins] == [1, 4]
+    for kind in ("sorting", "kitting"):
+        for cmd in satisfiable_commands(FULLISH, kind):
+            subs = expand(cmd, FULLISH)
+            assert {s.target for s in subs if s.action == "pick"} <= {0, 1}  # never a cup in a bin
+            assert all(set(s.matches) <= {0, 1} for s in subs if s.action == "pick")
+            if cmd.bin.color == "green":
+                assert len(subs) == 2  # one free slot: one cup
+    texts = {c.text for c in satisfiable_commands(FULLISH, "sorting")}
+    assert texts == {"put all the red cups in the yellow bin", "put all the cups in the yellow bin"}
+    kitting = {c.text for c in satisfiable_commands(FULLISH, "kitting")}
+    assert "put one red cup in the green bin" in kitting and "put two red cups in the green bin" not in kitting
+
+
+def test_a_drawn_kind_with_no_command_falls_back_to_the_other_and_a_named_one_is_an_error():
+    one_bin = SceneSpec(objects=tuple(o for o in FULLISH.objects if o.color != "yellow"), seed=7)
+    assert satisfiable_commands(one_bin, "sorting") == []  # two red cups, room for one
+    for seed in range(10):
+        assert draw_command(one_bin, np.random.default_rng(seed)).kind == "kitting"
+    with pytest.raises(UnsatisfiableCommand, match="scene 7 allows no sorting command"):
+        draw_command(one_bin, np.random.default_rng(0), "sorting")
+
+
+@pytest.mark.parametrize("seed", range(60))
+def test_every_command_of_a_prefilled_scene_fits_its_bin(seed):
+    from lcil.scene.sampler import SceneConfig
+
+    scene = sample_scene(seed, SceneConfig(prefill=1.0))
+    cmd = draw_command(scene, np.random.default_rng(seed))
+    subs = expand(cmd, scene)
+    bin_index = subs[1].target
+    assert len(subs) // 2 <= scene.room(bin_index)
+    assert {s.target for s in subs if s.action == "pick"} <= set(scene.loose_cups)

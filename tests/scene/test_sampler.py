@@ -2,10 +2,11 @@ import math
 
 import pytest
 
-from lcil.scene.objects import BIN_OUTER_HALF, CUP_RADIUS, WORKSPACE_X, WORKSPACE_Y, SceneError
+from lcil.scene.objects import BIN_CAPACITY, BIN_OUTER_HALF, CUP_RADIUS, WORKSPACE_X, WORKSPACE_Y, SceneError
 from lcil.scene.sampler import (
     MIN_CUP_BIN_CLEARANCE,
     MIN_CUP_CUP_DISTANCE,
+    PREFILL_JITTER,
     SceneConfig,
     _bin_corners,
     point_to_bin_distance,
@@ -68,6 +69,8 @@ def test_config_restricts_counts_and_colours():
         ({"max_bins": 3, "bin_colors": ("red", "blue")}, "3 bins need as many distinct bin colours"),
         ({"cup_colors": ()}, "no cup colours"),
         ({"bin_colors": ("red", "red")}, "must not repeat"),
+        ({"prefill": 1.5}, "prefill is a probability"),
+        ({"prefill": -0.1}, "prefill is a probability"),
     ],
 )
 def test_impossible_configs_are_clear_errors(kwargs, message):
@@ -80,3 +83,26 @@ def test_bad_seed_and_split():
         sample_scene(-1)
     with pytest.raises(SceneError, match="unknown split"):
         sample_scene(1, split="valid")
+
+
+def test_prefilled_bins_add_standing_cups_and_leave_the_rest_of_the_scene_as_it_was():
+    """Each bin starts with 1-3 cups (prefill 1), in distinct slots a few mm off their
+    centres; the loose objects of every seed are the scene without prefill, object for
+    object, and the sampler's default (prefill 0) is the thesis's empty bins."""
+    full, seen = SceneConfig(prefill=1.0), set()
+    for seed in range(60):
+        plain, filled = sample_scene(seed), sample_scene(seed, full)
+        assert all(plain.room(b) == BIN_CAPACITY for b in plain.bins) and plain.loose_cups == plain.cups
+        assert [filled.objects[i] for i in filled.loose_cups + filled.bins] == [plain.objects[i] for i in plain.cups + plain.bins]
+        for b in filled.bins:
+            spec = filled.objects[b]
+            inside = [filled.objects[i] for i in filled.cups if spec.holds(filled.objects[i].x, filled.objects[i].y)]
+            assert 1 <= len(inside) <= BIN_CAPACITY - 1 and filled.room(b) == BIN_CAPACITY - len(inside)
+            slots = [min(range(4), key=lambda k: math.dist(spec.bin_slot_xy(k), (c.x, c.y))) for c in inside]
+            assert len(set(slots)) == len(slots)
+            assert all(math.dist(spec.bin_slot_xy(k), (c.x, c.y)) <= PREFILL_JITTER + 1e-9 for k, c in zip(slots, inside))
+            seen.update(slots)
+    assert seen == {0, 1, 2, 3}
+    half = [sample_scene(seed, SceneConfig(prefill=0.5)) for seed in range(200)]
+    share = sum(s.room(b) < BIN_CAPACITY for s in half for b in s.bins) / sum(len(s.bins) for s in half)
+    assert 0.4 < share < 0.6
