@@ -242,14 +242,18 @@ def _logs_line(context: dict, root: Path) -> str:
 
 def _scenes_section(context: dict) -> list[str]:
     """What the scenes hold, from the recording runs' settings."""
-    scenes = [r.get("settings", {}).get("scene", {}) for r in context.get("runs", [])]
-    prefill = sorted({float(sc.get("prefill", 0.0)) for sc in scenes} or {0.0})
-    said = ", ".join(f"{p:g}" for p in prefill)
+    scenes = [r.get("settings", {}).get("scene", {}) for r in context.get("runs", [])] or [{}]
+
+    def values(key: str, default) -> str:
+        return ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in sorted({sc.get(key, default) for sc in scenes}))
+
+    said = values("prefill", 0.0)
     return [
         "## Scenes",
         "",
-        "- 1-4 loose cups and 1-3 bins of distinct colours (at most six objects on the object table), "
-        "laid out at random per scene seed.",
+        f"- {values('min_cups', 1)}-{values('max_cups', 4)} loose cups and {values('min_bins', 1)}-{values('max_bins', 3)} "
+        f"bins of distinct colours (at most {values('max_objects', 6)} objects on the object table), laid out at random "
+        "per scene seed.",
         f"- Bins that start with cups in them: each bin, with probability {said} (`lcil record --prefill`), starts "
         "with 1-3 cups standing in random slots, a few mm off their centres. They are the bin's contents: no "
         "command moves them, the object table does not list them, and a bin's action point is its next free slot. "
