@@ -47,7 +47,7 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
         "--prefill",
         type=float,
         default=RECORD_PREFILL,
-        help=f"chance that each bin starts with 1-3 cups already in it (default {RECORD_PREFILL}; 0: empty bins, the thesis's scenes)",
+        help=f"chance that each bin starts with 1-3 cups already in it (default {RECORD_PREFILL:g}: empty bins, the thesis's scenes)",
     )
     g.add_argument("--image-size", default="240x320", help="top camera HEIGHTxWIDTH (up to 320x569, the thesis's)")
     g.add_argument("--fps", type=int, default=10, help="control and frame rate (default 10)")

@@ -36,11 +36,12 @@ MAX_CUPS = 4  # every cup must fit one bin's 2 x 2 slots (kitting puts all in on
 MAX_BINS = 3
 MAX_OBJECTS = 6
 
-# What `lcil record` (and `lcil train`'s top-up) use: each bin starts with cups in it
-# half the time, which evens out the places by how full their bin is (first place of a
+# What `lcil record` (and `lcil train`'s top-up) use: empty bins, the thesis's scenes.
+# `--prefill 0.5` evens out the places by how full their bin is (first place of a
 # command 36 %, into a bin with 1, 2, 3 cups 27, 21, 16 %, against 63, 25, 9, 2 % with
-# empty bins, over 2,000 sub-task episodes).
-RECORD_PREFILL = 0.5
+# empty bins, over 2,000 sub-task episodes), but the recipe trained on it placed worse
+# (strict task completion 0.983 against 0.988-0.993 on empty bins; BENCHMARKS.md).
+RECORD_PREFILL = 0.0
 
 # Independent random streams per split: "train" scene 5 and "eval" scene 5 differ,
 # so evaluation scenes never repeat a training scene, whatever seeds are chosen.

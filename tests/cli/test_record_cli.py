@@ -1,14 +1,14 @@
-"""``lcil record``'s scene options: prefilled bins by default, bad values refused before any work."""
+"""``lcil record``'s scene options: empty bins by default, prefilled on request, bad values refused before any work."""
 
 from lcil.cli import build_parser, main
 from lcil.cli.common import demo_settings
 from lcil.scene.sampler import RECORD_PREFILL
 
 
-def test_recordings_start_with_prefilled_bins_unless_told_otherwise():
+def test_recordings_start_with_empty_bins_unless_told_otherwise():
     parser = build_parser()
-    assert demo_settings(parser.parse_args(["record"])).scene.prefill == RECORD_PREFILL > 0
-    assert demo_settings(parser.parse_args(["record", "--prefill", "0"])).scene.prefill == 0.0
+    assert demo_settings(parser.parse_args(["record"])).scene.prefill == RECORD_PREFILL == 0.0
+    assert demo_settings(parser.parse_args(["record", "--prefill", "0.5"])).scene.prefill == 0.5
 
 
 def test_a_prefill_outside_zero_to_one_is_a_one_line_error_before_recording(tmp_path, capsys):
