@@ -19,7 +19,7 @@ export HF_HUB_OFFLINE := 1
 # Headless rendering on the CPU (Mesa EGL); MUJOCO_GL=osmesa is the fallback.
 export MUJOCO_GL ?= egl
 
-.PHONY: record test bench bench-perturb train eval venv clean-venv
+.PHONY: record test bench bench-perturb bench-worlds train eval venv clean-venv
 
 venv: $(ENV)
 
@@ -64,6 +64,10 @@ bench: $(ENV)
 # expert oracle, recovery off and on) on the same 600 scenes; finished cells are kept.
 bench-perturb: $(ENV)
 	$(BIN)/lcil bench perturb --out outputs/eval/perturb --policy $(CHECKPOINT) $(ARGS)
+
+# The thesis world and each axis of the varied world, lcil and the expert oracle.
+bench-worlds: $(ENV)
+	$(BIN)/lcil bench worlds --out outputs/eval/worlds --policy $(CHECKPOINT) $(ARGS)
 
 clean-venv:
 	rm -rf $(VENV)

@@ -1,9 +1,9 @@
 """``meta/calibration.json``: each episode's camera intrinsics and pose, as the simulator knows them.
 
 LeRobot's format has no slot for calibration; this file, keyed by camera feature and
-episode index, is documented in the dataset card. Every episode of today's scenes
-renders from the arena's fixed top camera; keying by episode keeps the file right
-when scenes move the camera.
+episode index, is documented in the dataset card. An episode of the thesis world
+renders from the arena's top camera at its nominal pose; a varied world's camera axis
+moves it per scene (``meta/world.json``), and its entry gives that pose.
 """
 
 from __future__ import annotations
@@ -11,20 +11,28 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from lcil.sim.camera import top_camera
+from lcil.scene.world import WorldSpec
+from lcil.sim.camera import scene_camera
+from recorders.world_meta import episode_worlds
 
 CALIBRATION_FILE = "meta/calibration.json"
 
 
-def calibration(info: dict) -> dict:
-    """The calibration document for a dataset with LeRobot metadata ``info``."""
+def calibration(info: dict, worlds: list[dict | None] | None = None) -> dict:
+    """The calibration document for a dataset with LeRobot metadata ``info`` and
+    per-episode worlds ``worlds`` (None: every episode in the thesis world)."""
     cameras = {}
+    episodes = int(info["total_episodes"])
+    worlds = worlds or [None] * episodes
     for key, feature in info["features"].items():
         if feature["dtype"] not in ("video", "image"):
             continue
         height, width = int(feature["shape"][0]), int(feature["shape"][1])
-        entry = top_camera(height, width).to_dict()
-        cameras[key] = {str(e): entry for e in range(int(info["total_episodes"]))}
+        nominal = scene_camera(height, width).to_dict()
+        cameras[key] = {
+            str(e): nominal if not (w and w.get("camera")) else scene_camera(height, width, WorldSpec.from_dict(w)).to_dict()
+            for e, w in zip(range(episodes), worlds)
+        }
     return {
         "frame": "robot base (the Panda's link0 at the world origin): x forward, y left, z up; metres",
         "camera_axes": "OpenCV: x right, y down, z along the view",
@@ -38,5 +46,5 @@ def write_calibration(root: Path) -> Path:
     root = Path(root)
     info = json.loads((root / "meta" / "info.json").read_text())
     path = root / CALIBRATION_FILE
-    path.write_text(json.dumps(calibration(info), indent=1))
+    path.write_text(json.dumps(calibration(info, episode_worlds(root, int(info["total_episodes"]))), indent=1))
     return path

@@ -259,8 +259,36 @@ def _scenes_section(context: dict) -> list[str]:
         "command moves them, the object table does not list them, and a bin's action point is its next free slot. "
         "They make places into fuller bins (a command's later places) as common in the data as first places; "
         "0 gives the thesis's empty bins.",
+        *_world_lines(scenes),
         "",
     ]
+
+
+def _world_lines(scenes: list[dict]) -> list[str]:
+    """How the scenes look: the world preset of each recording run, and where each episode's values are."""
+    from lcil.scene.world import describe_values
+
+    worlds = sorted({(w.get("name", "thesis"), tuple(w.get("axes", ()))) for w in (sc.get("world") or {} for sc in scenes)})
+    said = ", ".join(name if not axes else f"{name} ({', '.join(axes)})" for name, axes in worlds)
+    lines = [
+        f"- World (`lcil record --world`): {said}. The thesis world is one light, a grey checked table, the camera "
+        "at its nominal pose, nothing on the table but the named objects, the palette's exact colours."
+    ]
+    if any(name != "thesis" for name, _ in worlds):
+        values = describe_values()
+        lines += [
+            "- A varied world draws, per scene seed: the key light's direction, intensity and colour temperature and "
+            "whether it casts shadows (lighting); the table's colour and texture (table); a jitter of the camera's "
+            "pose (camera); 1-3 distractors no command names, fixed to the table (clutter); and on every axis a "
+            "shade of each object's colour inside its colour name. Layouts and commands are the thesis world's.",
+            "- Each episode's world (the values drawn, and under `unseen` which were held-out values) is in "
+            "`meta/world.json`, keyed by episode index (null: a thesis-world episode); its camera pose is in "
+            "`meta/calibration.json`. Training scenes never draw the held-out values; evaluation scenes draw each "
+            "half the time. Training / held-out: "
+            + "; ".join(f"{axis} {', '.join(f'{k} {v[0]} / {v[1]}' for k, v in params.items() if isinstance(v, tuple))}"
+                        for axis, params in values.items()) + ".",
+        ]
+    return lines
 
 
 def _robot_section(context: dict) -> list[str]:

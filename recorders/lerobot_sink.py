@@ -326,6 +326,7 @@ class LeRobotSink:
         self.form = form
         self.episodes = 0
         self._commands: dict[int, CommandRecord] = {}  # episode index -> its command (command form)
+        self._worlds: list[dict | None] = []  # per episode: its scene's world (meta/world.json)
 
     def add(self, record: CommandRecord) -> int:
         """Append the record's successful episodes; returns how many.
@@ -342,6 +343,7 @@ class LeRobotSink:
                 for frame in episode_frames(episode, record):
                     self.dataset.add_frame(frame)
                 self.dataset.save_episode()
+            self._worlds.append(_world(record))
             added += 1
         self.episodes += added
         return added
@@ -356,16 +358,25 @@ class LeRobotSink:
             for frame in command_frames(record):
                 self.dataset.add_frame(frame)
             self.dataset.save_episode()
+        self._worlds.append(_world(record))
         self._commands[self.episodes] = _without_pixels(record)
         self.episodes += 1
         return 1
 
     def finalize(self) -> None:
+        from recorders.world_meta import write_worlds
+
         self.dataset.finalize()
+        write_worlds(self.root, self._worlds)
         if self.form == COMMAND_FORM:
             from recorders.annotations import write_language_columns
 
             write_language_columns(self.root, self._commands)
+
+
+def _world(record: CommandRecord) -> dict | None:
+    world = record.scene.world
+    return None if world is None else world.to_dict()
 
 
 def _without_pixels(record: CommandRecord) -> CommandRecord:

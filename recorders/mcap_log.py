@@ -40,7 +40,7 @@ from mcap.writer import CompressionType, Writer
 from lcil.demos.records import CommandRecord, EpisodeRecord
 from lcil.scene.objects import SceneSpec, decode_class
 from lcil.scene.robot import ROBOT_TYPE
-from lcil.sim.camera import top_camera
+from lcil.sim.camera import scene_camera
 from recorders import mcap_ros2
 from recorders.mcap_formats import DEFAULT_LOG_ENCODING, LOG_ENCODINGS
 from recorders.mcap_schemas import SCHEMAS
@@ -137,7 +137,7 @@ def write_log(
             "log_images": images,
             "settings": settings or {},
         }
-        camera = top_camera(height, width)
+        camera = scene_camera(height, width, record.scene.world)  # a varied world may move the camera
         # Where outside MCAP tools look first (MCAP metadata: string to string).
         w.writer.add_metadata(
             "lcil",

@@ -12,6 +12,7 @@ from recorders.calibration import write_calibration
 from recorders.card import write_card
 from recorders.layout import DatasetLayout, RecordError
 from recorders.lerobot_sink import EPISODE_FORMS, comparable_features, episode_form
+from recorders.world_meta import episode_worlds, write_worlds
 
 
 def dataset_seeds(root: Path) -> list[int]:
@@ -74,6 +75,7 @@ def merge_and_swap(layout: DatasetLayout, shard_roots: list[Path], repo_id: str,
     merged = layout.staging / "merged"
     if merged.exists():
         shutil.rmtree(merged)
+    worlds = [w for source in sources for w in episode_worlds(source)]  # side files LeRobot's aggregation does not copy
     if len(sources) == 1:
         shutil.move(sources[0], merged)  # a single new shard is the dataset already
     else:
@@ -84,6 +86,7 @@ def merge_and_swap(layout: DatasetLayout, shard_roots: list[Path], repo_id: str,
             aggr_root=merged,
             video_files_size_in_mb=VIDEO_FILE_MB,  # the shards' size: files are copied, not remuxed into ever larger ones
         )
+    write_worlds(merged, worlds)
     write_calibration(merged)
     write_card(merged, repo_id, card_context)
     make_shareable(merged)

@@ -126,11 +126,10 @@ class SubTaskEnv(gym.Env):
         truth, truth_objects = self.sim.object_table()
         table, slot_objects = truth, list(truth_objects)
         if self.object_table_source == "detector":
-            if self._detector is None:
-                from lcil.perception.detector import ColorDetector
+            from lcil.perception.detector import ColorDetector
 
-                self._detector = ColorDetector()
-            table, detections = self._detector.object_table(self.sim.render())
+            detector = ColorDetector(calibration=self.sim.calibration())  # this scene's camera: a world may move it
+            table, detections = detector.object_table(self.sim.render())
             slot_objects = [match_detection(d, truth, truth_objects) for d in detections]
         return table.reshape(-1).astype(np.float32), slot_objects
 

@@ -49,6 +49,7 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
         default=RECORD_PREFILL,
         help=f"chance that each bin starts with 1-3 cups already in it (default {RECORD_PREFILL:g}: empty bins, the thesis's scenes)",
     )
+    add_world_options(g)
     g.add_argument("--image-size", default="240x320", help="top camera HEIGHTxWIDTH (up to 320x569, the thesis's)")
     g.add_argument("--fps", type=int, default=10, help="control and frame rate (default 10)")
     g.add_argument(
@@ -63,6 +64,31 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
         choices=("varied", "canonical"),
         help="sub-task instructions: varied wordings (default) or only the canonical one",
     )
+
+
+def add_world_options(p) -> None:
+    from lcil.scene.world import AXIS_CHOICES, WORLDS
+
+    p.add_argument(
+        "--world", default="thesis", choices=WORLDS,
+        help="how scenes look: thesis (one light, a grey table, the nominal camera, no clutter; default) or varied "
+        "(lighting, table, camera and clutter randomised per scene, colour shades jittered)",
+    )
+    p.add_argument(
+        "--axis", default=None, choices=AXIS_CHOICES,
+        help="with --world varied, randomise only this axis (default: all)",
+    )
+
+
+def world_config(args):
+    """The :class:`~lcil.scene.world.WorldConfig` of ``--world`` and ``--axis``."""
+    from lcil.scene.objects import SceneError
+    from lcil.scene.world import WorldConfig
+
+    try:
+        return WorldConfig.preset(args.world, args.axis)
+    except SceneError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def demo_settings(args, split: str = "train"):
@@ -82,6 +108,7 @@ def demo_settings(args, split: str = "train"):
         cup_colors=parse_colors(args.cup_colors),
         bin_colors=parse_colors(args.bin_colors),
         prefill=args.prefill,
+        world=world_config(args),
     )
     h, w = parse_image_size(args.image_size)
     if args.fps < 1 or 500 % args.fps:
@@ -94,6 +121,14 @@ def demo_settings(args, split: str = "train"):
 def require_checkpoint(path: str, flag: str) -> None:
     if not (Path(path) / "config.json").is_file():
         raise UsageError(f"{flag} {path}: no checkpoint there (expected config.json); run make train first")
+
+
+def require_detector(path: str, flag: str) -> None:
+    from lcil.perception.learned import CONFIG_FILE, WEIGHTS_FILE
+
+    if not ((Path(path) / WEIGHTS_FILE).is_file() and (Path(path) / CONFIG_FILE).is_file()):
+        raise UsageError(f"{flag} {path}: no trained detector there (expected {WEIGHTS_FILE} and {CONFIG_FILE}); "
+                         "run lcil train-detector first")
 
 
 def check_controller(args) -> None:

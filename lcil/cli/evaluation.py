@@ -6,7 +6,7 @@ import os
 import sys
 from pathlib import Path
 
-from lcil.cli.common import UsageError, check_controller, require_checkpoint
+from lcil.cli.common import UsageError, add_world_options, check_controller, require_checkpoint, require_detector, world_config
 from lcil.sim.perturb import PERTURBATIONS
 
 RUN_SEED_SEARCH = 5000
@@ -37,9 +37,19 @@ def cmd_eval(args) -> int:
         perturb=args.perturb,
         recovery=args.recovery == "on",
         on_move=args.on_move,
+        world=world_config(args),
+        detector=detector_choice(args),
     )
     print(f"{headline(metrics)}; report in {args.out}/report.md")
     return 0
+
+
+def detector_choice(args) -> bool | str:
+    """``--detector``: True for the hue detector, else a trained detector's folder (checked)."""
+    if args.detector == "hue":
+        return True
+    require_detector(args.detector, "--detector")
+    return args.detector
 
 
 def cmd_run(args) -> int:
@@ -49,9 +59,12 @@ def cmd_run(args) -> int:
     from lcil.evaluation.video import write_video
     from lcil.scene.sampler import sample_scene
 
+    from lcil.scene.world import in_world
+
     check_controller(args)
+    world = world_config(args)
     seed = args.seed if args.seed is not None else first_satisfying_seed(args.text)
-    scene = sample_scene(seed, split="eval")
+    scene = in_world(sample_scene(seed, split="eval"), world)
     controller = "expert" if args.expert else PolicyController(args.policy)
     outcome = score_command(scene, args.text, controller, record=bool(args.video), visual=args.visual)
     print(strict_json({"seed": seed, "scene": scene.to_dict()["objects"], **outcome.to_dict()}, indent=2))
@@ -119,6 +132,11 @@ def register(sub) -> None:
         "(default: stop, back home, pick again from a fresh look) or follow (the policy gets the updated table and "
         "the primitive goes on from the current state)",
     )
+    add_world_options(ev)
+    ev.add_argument(
+        "--detector", default="hue",
+        help="hue (the colour detector, default) or the folder of a detector trained with lcil train-detector",
+    )
     ev.add_argument("--backend", default="local", choices=("local", "ray"))
     ev.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
     ev.set_defaults(func=cmd_eval)
@@ -130,6 +148,7 @@ def register(sub) -> None:
     rn.add_argument("--expert", action="store_true")
     rn.add_argument("--video", default=None, help="write a rollout video (mp4) here")
     rn.add_argument("--visual", default="low", choices=("low", "full"), help="the Panda's visual model in the video")
+    add_world_options(rn)
     rn.set_defaults(func=cmd_run)
 
 
@@ -177,8 +196,72 @@ def cmd_bench_perturb(args) -> int:
     return 0
 
 
+def cmd_bench_worlds(args) -> int:
+    """The thesis world and each varied axis x runner, as ``lcil eval`` runs in
+    ``<out>/<world>/<runner>/``; finished cells are kept (the sweep resumes); the table
+    goes to ``<out>/table.md``, the plot to ``<out>/completion_by_world.png``."""
+    import json
+
+    from lcil.evaluation import world_table as wt
+    from lcil.evaluation.metrics import headline
+    from lcil.evaluation.perturb_table import same_controller
+    from lcil.evaluation.run import evaluate
+
+    runners = tuple(args.runners.split(","))
+    unknown = [r for r in runners if r not in wt.RUNNERS]
+    if unknown:
+        raise UsageError(f"unknown runner {unknown[0]!r}; choose from {', '.join(wt.RUNNERS)}")
+    if "lcil" in runners:
+        if not args.policy:
+            raise UsageError("the lcil runner needs --policy (a pretrained_model folder); or pass --runners expert")
+        require_checkpoint(args.policy, "--policy")
+    rows = tuple(args.worlds.split(","))
+    bad = [r for r in rows if r not in wt.ROWS]
+    if bad:
+        raise UsageError(f"unknown world row {bad[0]!r}; choose from {', '.join(wt.ROWS)}")
+    if args.scenes < 2:
+        raise UsageError(f"--scenes must be at least 2 (half sorting, half kitting); got {args.scenes}")
+    detector = detector_choice(args)
+    detector_name = "hue" if detector is True else str(detector)
+    out = Path(args.out)
+    for row in rows:
+        for r in runners:
+            controller = "expert" if r == "expert" else str(args.policy)
+            path = wt.cell_dir(out, row, r) / "metrics.json"
+            if path.exists():
+                m = json.loads(path.read_text())
+                same = m.get("scenes") == args.scenes and m.get("first_seed") == args.seed and m.get("detector", "hue") == detector_name
+                if same and same_controller(m.get("controller"), controller):
+                    continue
+            metrics = evaluate(wt.cell_dir(out, row, r), scenes=args.scenes, first_seed=args.seed,
+                               policy=None if r == "expert" else args.policy, workers=args.workers, videos=0,
+                               progress=not args.quiet, world=wt.world_of(row), detector=detector)
+            print(f"{row} / {r}: {headline(metrics)}", file=sys.stderr)
+    text = wt.table(out, runners)
+    (out / "table.md").write_text(text)
+    wt.plot(out, runners, out / "completion_by_world.png")
+    print(text)
+    return 0
+
+
 def register_bench(bench_sub) -> None:
-    """``lcil eval`` is the benchmark of one world; ``perturb`` sweeps the perturbations."""
+    """``lcil eval`` is the benchmark of one world; ``perturb`` sweeps the perturbations,
+    ``worlds`` the world axes."""
+    from lcil.evaluation.world_table import ROWS as WORLD_ROWS
+    from lcil.evaluation.world_table import RUNNERS as WORLD_RUNNERS
+
+    bw = bench_sub.add_parser("worlds", help="the world table: the thesis world and each varied axis x runner, same scenes")
+    bw.add_argument("--out", default="outputs/eval/worlds", help="sweep folder (one lcil eval run per cell)")
+    bw.add_argument("--policy", default=None, help="lcil checkpoint (pretrained_model folder)")
+    bw.add_argument("--scenes", type=int, default=600, help="scenes per cell, half sorting, half kitting (default 600)")
+    bw.add_argument("--seed", type=int, default=0, help="first evaluation scene seed")
+    bw.add_argument("--worlds", default=",".join(WORLD_ROWS), help=f"comma-separated, from {', '.join(WORLD_ROWS)}")
+    bw.add_argument("--runners", default=",".join(WORLD_RUNNERS), help=f"comma-separated, from {', '.join(WORLD_RUNNERS)}")
+    bw.add_argument("--detector", default="hue", help="as for lcil eval")
+    bw.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    bw.add_argument("--quiet", action="store_true")
+    bw.set_defaults(func=cmd_bench_worlds)
+
     from lcil.evaluation.perturb_table import ROWS, RUNNER_NAMES
 
     bp = bench_sub.add_parser("perturb", help="the perturbation table: every perturbation x runner on the same scenes")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from lcil.cli.common import add_scene_options, demo_settings
+from lcil.cli.common import UsageError, add_scene_options, add_world_options, demo_settings, require_detector
 
 
 def cmd_detect(args) -> int:
@@ -14,7 +14,11 @@ def cmd_detect(args) -> int:
     from lcil.evaluation.detection_bench import snapshot
     from lcil.perception.detector import draw
 
-    shot = snapshot(args.seed, demo_settings(args, split=args.split), args.subtasks)
+    detector = True
+    if args.detector != "hue":
+        require_detector(args.detector, "--detector")
+        detector = args.detector
+    shot = snapshot(args.seed, demo_settings(args, split=args.split), args.subtasks, detector)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = f"detect-{args.split}-{args.seed}" + (f"-after{len(shot.subtasks_done)}" if shot.subtasks_done else "")
@@ -40,19 +44,63 @@ def cmd_detect(args) -> int:
 
 
 def cmd_bench_detector(args) -> int:
-    from lcil.evaluation.detection_bench import benchmark, markdown
+    from lcil.evaluation.detection_bench import benchmark, markdown, world_benchmark, world_markdown
 
+    if args.learned is not None:
+        require_detector(args.learned, "--learned")
+    if args.world == "varied":  # the thesis world, then each axis (or the one asked for)
+        axes = None if args.axis is None else (args.axis,)
+        print(world_markdown(world_benchmark(args.scenes, Path(args.out), first_seed=args.seed, axes=axes, learned=args.learned)))
+        print(f"metrics.json in {args.out}")
+        return 0
+    if args.axis is not None:
+        raise UsageError(f"--axis {args.axis} needs --world varied (the thesis world varies nothing)")
+    if args.learned is not None:
+        raise UsageError("--learned compares detectors world by world: use it with --world varied")
     print(markdown(benchmark(args.scenes, Path(args.out), first_seed=args.seed)))
     print(f"confusion matrices and metrics.json in {args.out}")
     return 0
 
 
+def cmd_train_detector(args) -> int:
+    from lcil.perception.learned import WEIGHTS_FILE
+    from lcil.training.detector import DetectorRecipe, train_detector
+
+    out = Path(args.out)
+    if (out / WEIGHTS_FILE).exists():
+        raise UsageError(f"{out} already holds a trained detector; choose another --out (or remove it)")
+    for name in ("scenes", "steps", "batch_size"):
+        if getattr(args, name) < 1:
+            raise UsageError(f"--{name.replace('_', '-')} must be at least 1; got {getattr(args, name)}")
+    recipe = DetectorRecipe(scenes=args.scenes, steps=args.steps, batch_size=args.batch_size, width=args.width,
+                            workers=args.workers, seed=args.seed)
+    folder = train_detector(recipe, out, progress=not args.quiet)
+    print(f"trained detector: {folder}")
+    return 0
+
+
 def register(sub) -> None:
+    import os
+
+    from lcil.training.detector import DetectorRecipe
+
+    td = sub.add_parser("train-detector", help="train the learned detector on simulator-labelled images of varied worlds")
+    td.add_argument("--out", default="outputs/detector", help="folder for detector.pt and detector.json")
+    td.add_argument("--scenes", type=int, default=DetectorRecipe.scenes, help="training scenes (two frames each)")
+    td.add_argument("--steps", type=int, default=DetectorRecipe.steps)
+    td.add_argument("--batch-size", type=int, default=DetectorRecipe.batch_size)
+    td.add_argument("--width", type=int, default=DetectorRecipe.width, help="channels of the network's first stage")
+    td.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes rendering the images")
+    td.add_argument("--seed", type=int, default=DetectorRecipe.seed)
+    td.add_argument("--quiet", action="store_true")
+    td.set_defaults(func=cmd_train_detector)
+
     det = sub.add_parser("detect", help="detect the objects of a scene and draw them (PNG) for checking")
     det.add_argument("--seed", type=int, default=0, help="scene seed")
     det.add_argument("--split", default="eval", choices=("train", "eval"))
     det.add_argument("--subtasks", type=int, default=0, help="let the expert do this many sub-tasks first")
     det.add_argument("--out", default="outputs/detect")
+    det.add_argument("--detector", default="hue", help="hue (default) or a trained detector's folder (lcil train-detector)")
     add_scene_options(det)
     det.set_defaults(func=cmd_detect)
 
@@ -62,4 +110,6 @@ def register_bench(bench_sub) -> None:
     bd.add_argument("--scenes", type=int, default=600)
     bd.add_argument("--seed", type=int, default=0, help="first scene seed (eval split)")
     bd.add_argument("--out", default="outputs/detector")
+    add_world_options(bd)
+    bd.add_argument("--learned", default=None, help="a trained detector's folder (lcil train-detector), scored beside the hue detector")
     bd.set_defaults(func=cmd_bench_detector)

@@ -16,7 +16,7 @@ from lcil.perception.detector import ColorDetector, Detection
 from lcil.perception.scoring import match_detection
 from lcil.scene.object_table import SLOT_FEATURES, SLOTS
 from lcil.scene.objects import decode_class
-from lcil.sim.table_top import CameraConfig, TableTop
+from lcil.sim.table_top import TableTop
 
 # Called on every look with (true table, scene object per true slot, detections in slot order).
 LookHook = Callable[[np.ndarray, list[int], list[Detection]], None]
@@ -166,10 +166,10 @@ class SimWorld:
 
     def scene_objects(self) -> list[SceneObject]:
         """The parser's view of the last look: type, colour, table position per object."""
-        return scene_objects(self.table, self.sim.camera)
+        return scene_objects(self.table, self.sim.calibration())
 
 
-def scene_objects(table: np.ndarray, camera: CameraConfig) -> list[SceneObject]:
+def scene_objects(table: np.ndarray, camera) -> list[SceneObject]:
     """Parser input from an object table: type, colour, position from the box."""
     out = []
     for row in table:
@@ -181,10 +181,8 @@ def scene_objects(table: np.ndarray, camera: CameraConfig) -> list[SceneObject]:
     return out
 
 
-def xy_from_pixels(u: float, v: float, camera: CameraConfig) -> tuple[float, float]:
-    """Table-plane robot coordinates of a normalised image point (top-down camera)."""
-    from lcil.perception.detector import CAMERA_X, pixels_per_metre
-
-    ppm = pixels_per_metre(camera.height)
-    col, row = u * camera.width, v * camera.height
-    return CAMERA_X - (row - camera.height / 2) / ppm, -(col - camera.width / 2) / ppm
+def xy_from_pixels(u: float, v: float, camera) -> tuple[float, float]:
+    """Table-plane robot coordinates of a normalised image point, through the camera's
+    calibration (:class:`lcil.sim.camera.Calibration`)."""
+    x, y, _ = camera.to_table([[u * camera.width, v * camera.height]])[0]
+    return float(x), float(y)

@@ -19,33 +19,48 @@ from lcil.evaluation.report import save_figure
 from lcil.perception.detector import ColorDetector, Detection
 from lcil.perception.scoring import DetectionScore, table_rows
 from lcil.scene.objects import COLOR_NAMES, OBJECT_TYPES
-from lcil.scene.sampler import sample_scene
+from lcil.scene.sampler import SceneConfig, sample_scene
 from lcil.sim.table_top import CameraConfig, ObjectState, TableTop
 
 
-def evaluate_first_frames(scenes: int, first_seed: int = 0, split: str = "eval", camera=None) -> DetectionScore:
-    """Detection on the first frame of ``scenes`` random scenes: every object on the table."""
-    detector = ColorDetector()
-    score = DetectionScore()
+def hue_detector(calibration):
+    return ColorDetector(calibration=calibration)
+
+
+def evaluate_first_frames(scenes: int, first_seed: int = 0, split: str = "eval", camera=None, world=None,
+                          detectors: dict | None = None) -> DetectionScore | dict[str, DetectionScore]:
+    """Detection on the first frame of ``scenes`` random scenes: every object on the table.
+    ``world``: a :class:`lcil.scene.world.WorldConfig` (None: the thesis world).
+    ``detectors``: name -> a function of the scene camera's calibration giving a
+    detector, all scored on the same frames (then a score per name); None: the hue detector."""
+    makers = detectors or {"hue": hue_detector}
+    scores = {name: DetectionScore() for name in makers}
+    config = SceneConfig() if world is None else SceneConfig(world=world)
     for seed in range(first_seed, first_seed + scenes):
-        sim = TableTop(sample_scene(seed, split=split), camera or CameraConfig())
+        sim = TableTop(sample_scene(seed, config, split=split), camera or CameraConfig())
         try:
             truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i))) for i, o in enumerate(sim.objects())]
-            found = [(d.class_id, d.bbox, d.point) for d in detector.detect(sim.render())]
-            score.add(truth, found, (sim.camera.height, sim.camera.width))
+            image = sim.render()
+            for name, make in makers.items():
+                found = [(d.class_id, d.bbox, d.point) for d in make(sim.calibration()).detect(image)]
+                scores[name].add(truth, found, (sim.camera.height, sim.camera.width))
         finally:
             sim.close()
-    return score
+    return scores if detectors else scores["hue"]
 
 
-def evaluate_pick_starts(scenes: int, first_seed: int = 0, split: str = "eval", camera=None) -> DetectionScore:
+def evaluate_pick_starts(scenes: int, first_seed: int = 0, split: str = "eval", camera=None, world=None) -> DetectionScore:
     """Detection at the start of every pick after the first of each command: cups
     already put away in bins (some in their bin's colour), the arm just back home."""
-    detector = ColorDetector()
+    from lcil.sim.camera import scene_camera
+
     score = DetectionScore()
-    settings = DemoSettings(camera=camera or CameraConfig(), split=split)
+    config = SceneConfig() if world is None else SceneConfig(world=world)
+    settings = DemoSettings(scene=config, camera=camera or CameraConfig(), split=split)
     for seed in range(first_seed, first_seed + scenes):
-        for ep in record_command(seed, settings).episodes:
+        record = record_command(seed, settings)
+        detector = ColorDetector(calibration=scene_camera(settings.camera.height, settings.camera.width, record.scene.world))
+        for ep in record.episodes:
             if ep.action == "pick" and ep.subtask_index > 0 and ep.length:
                 found = [(d.class_id, d.bbox, d.point) for d in detector.detect(ep.images[0])]
                 score.add(table_rows(ep.object_table), found, ep.images.shape[1:3])
@@ -112,6 +127,48 @@ def benchmark(scenes: int, out: Path, first_seed: int = 0) -> dict:
     return result
 
 
+def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str, ...] | None = None,
+                    learned: str | Path | None = None) -> dict:
+    """First frames of ``scenes`` evaluation scenes in the thesis world and under each
+    axis of the varied world (``axes``: default every axis, then all at once): the
+    same layouts each time, so the rows differ by the look alone. The hue detector and,
+    given its folder, the learned one score the same frames."""
+    from lcil.scene.world import AXES, WorldConfig
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    detectors = {"hue": hue_detector}
+    if learned is not None:
+        from lcil.perception.learned import LearnedDetector
+
+        net = LearnedDetector.load(learned)
+        detectors["learned"] = net.with_calibration
+    rows = {"thesis": None, **{a: WorldConfig.preset("varied", a) for a in (axes or (*AXES, "all"))}}
+    result = {"scenes": scenes, "first_seed": first_seed, "detectors": list(detectors),
+              "learned": None if learned is None else str(learned), "axes": {}}
+    for name, world in rows.items():
+        started = time.perf_counter()
+        scores = evaluate_first_frames(scenes, first_seed, world=world, detectors=detectors)
+        result["axes"][name] = {d: sc.as_dict() for d, sc in scores.items()}
+        result["axes"][name]["seconds"] = round(time.perf_counter() - started, 1)
+    (out / "metrics.json").write_text(strict_json(result, indent=2))
+    return result
+
+
+def world_markdown(result: dict) -> str:
+    """One row per world axis and detector: found (one-to-one, IoU >= 0.5, right type and
+    colour), false positives, IoU."""
+    lines = ["| world | detector | objects | correctly found | accuracy | false positives | mean IoU |",
+             "|---|---|---|---|---|---|---|"]
+    for name, row in result["axes"].items():
+        label = name if name == "thesis" else f"varied, axis {name}"
+        for d in result["detectors"]:
+            m = row[d]
+            lines.append(f"| {label} | {d} | {m['objects']} | {m['detected']} | {m['accuracy']:.4f} | "
+                         f"{m['false_positives']} | {m['mean_iou']:.3f} |")
+    return "\n".join(lines)
+
+
 def markdown(result: dict) -> str:
     """The benchmark's tables, as BENCHMARKS.md shows them."""
     f, p, t = result["first_frames"], result["pick_starts"], result["ms_per_frame"]
@@ -144,16 +201,19 @@ class Snapshot:
     truth: list[ObjectState]  # the free objects (bins and cups outside bins)
 
 
-def snapshot(seed: int, settings: DemoSettings, subtasks_done: int = 0) -> Snapshot:
+def snapshot(seed: int, settings: DemoSettings, subtasks_done: int = 0, detector: bool | str = True) -> Snapshot:
     """Scene ``seed`` after the expert has performed its command's first ``subtasks_done``
-    sub-tasks (cups in bins, the arm back home), and the detector's reading of it."""
+    sub-tasks (cups in bins, the arm back home), and the detector's reading of it
+    (``detector``: True for the hue detector, else a trained detector's folder)."""
+    from lcil.perception.select import scene_detector
+
     scene, command, subtasks, _ = plan_scene(seed, settings)
     done = subtasks[:subtasks_done]
     sim = settings.table_top(scene)
     try:
         perform(sim, done)
         image = sim.render()
-        table, detections = ColorDetector().object_table(image)
+        table, detections = scene_detector(detector, sim.calibration()).object_table(image)
         truth = [o for _, o in sim.free_objects()]
     finally:
         sim.close()

@@ -54,11 +54,11 @@ def done(root: Path, perturbation: str, name: str, scenes: int, first_seed: int,
     if not path.exists():
         return False
     m = json.loads(path.read_text())
-    same = m.get("scenes") == scenes and m.get("first_seed") == first_seed and _same_controller(m.get("controller"), controller)
+    same = m.get("scenes") == scenes and m.get("first_seed") == first_seed and same_controller(m.get("controller"), controller)
     return same and (on_move is None or m.get("on_move") == on_move)
 
 
-def _same_controller(a: str | None, b: str) -> bool:
+def same_controller(a: str | None, b: str) -> bool:
     """The expert, or the same checkpoint however its path was spelled."""
     if a is None or "expert" in (a, b):
         return a == b

@@ -18,14 +18,14 @@ from lcil.evaluation.scenes import DEFAULT_SCENES, command_for, natural_plan, sc
 _CONTROLLER = None
 
 
-def _init_worker(policy: str | None, one_thread: bool = True) -> None:
+def _init_worker(policy: str | None, one_thread: bool = True, learned_detector: bool = False) -> None:
     global _CONTROLLER
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
-    if policy:
-        if one_thread:  # one process per core
-            import torch
+    if one_thread and (policy or learned_detector):  # one process per core, torch included
+        import torch
 
-            torch.set_num_threads(1)
+        torch.set_num_threads(1)
+    if policy:
         from lcil.control.controllers import PolicyController
 
         _CONTROLLER = PolicyController(policy)
@@ -33,15 +33,15 @@ def _init_worker(policy: str | None, one_thread: bool = True) -> None:
         _CONTROLLER = "expert"
 
 
-def _run_one(job: tuple[int, str, bool, str | None, bool, str]):
+def _run_one(job: tuple):
     from lcil.evaluation.scoring import CommandOutcome, score_command
 
-    seed, plan_kind, record, perturb, recovery, on_move = job
-    scene, command = command_for(seed, plan_kind)
+    seed, plan_kind, record, perturb, recovery, on_move, world, detector = job
+    scene, command = command_for(seed, plan_kind, world)
     kind = command.kind  # the group its effect belongs to: sorting or kitting
     try:
         return score_command(scene, command, _CONTROLLER, record=record, kind=kind, perturb=perturb, recovery=recovery,
-                             on_move=on_move)
+                             on_move=on_move, detector=detector)
     except Exception as exc:  # one broken scene must not cost the other 599: record it, loudly
         import traceback
 
@@ -61,9 +61,9 @@ def _event_counts(outcomes) -> dict:
             "mean_size": round(sum(sizes) / len(sizes), 4) if sizes else None}
 
 
-def _run_chunk(jobs, policy):
+def _run_chunk(jobs, policy, learned_detector=False):
     """A Ray task: a chunk of scenes with one controller."""
-    _init_worker(policy)
+    _init_worker(policy, True, learned_detector)
     return [_run_one(job) for job in jobs]
 
 
@@ -81,6 +81,8 @@ def evaluate(
     perturb: str | None = None,
     recovery: bool = False,
     on_move: str = "restart",
+    world=None,
+    detector: bool | str = True,
 ) -> dict:
     """Run every scene, write metrics.json, the report, plots, failure list and videos.
 
@@ -90,14 +92,16 @@ def evaluate(
     ``perturbations.json``. ``recovery``: the runner's retry states and closed-loop
     perception; metrics keep their keys (after retries) and add first-attempt figures
     and the retries used; ``on_move`` (:data:`lcil.control.runner.ON_MOVE`): what a pick
-    does when its cup is seen to move.
+    does when its cup is seen to move. ``world``: a :class:`lcil.scene.world.WorldConfig`
+    (None: the thesis world); the scenes' layouts and commands are the same in every world.
+    ``detector``: True (the hue detector) or a trained detector's folder.
     """
     from tqdm import tqdm
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan = natural_plan(scenes, first_seed) if commands == "natural" else scene_plan(scenes, first_seed)
-    jobs = [(seed, kind, False, perturb, recovery, on_move) for seed, kind in plan]
+    jobs = [(seed, kind, False, perturb, recovery, on_move, world, detector) for seed, kind in plan]
     plan_kind = dict(plan)
     started = time.time()
     outcomes = []
@@ -111,7 +115,7 @@ def evaluate(
 
         size = max(1, len(jobs) // (4 * max(workers, 1)))
         chunks = [jobs[k : k + size] for k in range(0, len(jobs), size)]
-        ray_cluster.map_tasks(_run_chunk, chunks, (policy,), collect, address=ray_address)
+        ray_cluster.map_tasks(_run_chunk, chunks, (policy, detector is not True), collect, address=ray_address)
     elif workers <= 1:
         _init_worker(policy, one_thread=False)
         for job in jobs:
@@ -120,7 +124,7 @@ def evaluate(
     else:
         from lcil.parallel.processes import imap_unordered
 
-        for outcome in imap_unordered(_run_one, jobs, workers, _init_worker, (policy,), chunksize=4):
+        for outcome in imap_unordered(_run_one, jobs, workers, _init_worker, (policy, True, detector is not True), chunksize=4):
             outcomes.append(outcome)
             bar.update()
     bar.close()
@@ -131,6 +135,8 @@ def evaluate(
     metrics["scenes"] = scenes
     metrics["first_seed"] = first_seed
     metrics["commands"] = commands
+    metrics["world"] = "thesis" if world is None else world.label
+    metrics["detector"] = "hue" if detector is True else str(detector)
     metrics["perturbation"] = perturb
     metrics["recovery"] = recovery
     if recovery:
@@ -164,7 +170,7 @@ def evaluate(
         from lcil.evaluation.video import write_video
 
         for f in failures[:videos]:
-            o = _run_one((f["seed"], plan_kind[f["seed"]], True, perturb, recovery, on_move))
+            o = _run_one((f["seed"], plan_kind[f["seed"]], True, perturb, recovery, on_move, world, detector))
             write_video(o, out / "videos" / f"failure-{f['kind']}-{f['seed']}.mp4")
     return metrics
 

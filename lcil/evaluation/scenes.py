@@ -19,6 +19,7 @@ from lcil.language import natural
 from lcil.scene.commands import Command, draw_command
 from lcil.scene.objects import SceneSpec
 from lcil.scene.sampler import SPLITS, sample_scene
+from lcil.scene.world import WorldConfig, in_world
 
 DEFAULT_SCENES = 600
 
@@ -56,12 +57,18 @@ def _natural(seed: int, construction: str):
     return scene, natural.draw(scene, rng, construction)
 
 
-def command_for(seed: int, kind: str) -> tuple[SceneSpec, Command | natural.NaturalCommand]:
+def command_for(seed: int, kind: str, world: WorldConfig | None = None) -> tuple[SceneSpec, Command | natural.NaturalCommand]:
     """Evaluation scene ``seed`` and the ``kind`` command drawn for it.
 
     ``kind`` is "sorting" or "kitting" (the thesis's templates) or a natural plan
-    entry ("natural/exclusion").
+    entry ("natural/exclusion"). ``world``: how the scene looks (None: the thesis
+    world); it changes neither the layout nor the command.
     """
+    scene, command = _command_for(seed, kind)
+    return (scene if world is None else in_world(scene, world)), command
+
+
+def _command_for(seed: int, kind: str):
     if kind.startswith(NATURAL):
         scene, command = _natural(seed, kind[len(NATURAL) :])
         if command is None:

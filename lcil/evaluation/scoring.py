@@ -20,7 +20,7 @@ from lcil.control.sequencer import DEFAULT_MAX_STEPS, RELEASED_OPENING, Controll
 from lcil.control.world import SimWorld
 from lcil.evaluation.metrics import ATTENTION_THRESHOLD
 from lcil.language.natural import NaturalCommand
-from lcil.perception.detector import ColorDetector
+from lcil.perception.select import scene_detector
 from lcil.perception.scoring import DetectionScore
 from lcil.scene.commands import Command, expand
 from lcil.scene.object_table import slot_mask
@@ -138,7 +138,7 @@ def score_command(
     command: Command | NaturalCommand | str,
     controller: Controller | Callable[[TableTop], Controller] | str = "expert",
     camera: CameraConfig | None = None,
-    detector: bool = True,
+    detector: bool | str = True,
     record: bool = False,
     max_steps: int = DEFAULT_MAX_STEPS,
     kind: str | None = None,
@@ -155,6 +155,8 @@ def score_command(
     ``perturb``: a :mod:`lcil.sim.perturb` kind applied while the command runs (thesis
     sorting and kitting commands). ``recovery``: the runner's retry states and
     closed-loop perception (:func:`lcil.control.runner.run_command`, as ``on_move``).
+    ``detector``: True for the hue detector, a trained detector's folder
+    (:mod:`lcil.perception.learned`), False for ground-truth tables.
     """
     camera = camera or CameraConfig()
     text = command if isinstance(command, str) else command.text
@@ -175,7 +177,7 @@ def score_command(
     sim = TableTop(scene, camera, visual=visual, spare_cups=spares)
     try:
         scorer = Scorer(sim, outcome)
-        world = SimWorld(sim, ColorDetector() if detector else None, record=record, on_look=scorer.look, perturber=perturber)
+        world = SimWorld(sim, scene_detector(detector, sim.calibration()), record=record, on_look=scorer.look, perturber=perturber)
         # Sub-task generation: the parser on what the camera shows, against the
         # expansion of the command on the true scene.
         if isinstance(command, Command):

@@ -9,7 +9,8 @@ bin's contents, not a free object: it is left out of the object table, as the
 recorder's ground truth leaves it out (a cup of the bin's own colour merges into
 the bin and could not be told apart anyway).
 
-Pure numpy / OpenCV: no simulator.
+Pure numpy / OpenCV: no simulator. Pixels become metres through the camera's
+calibration (:class:`lcil.sim.camera.Calibration`, the scene's camera), never constants.
 """
 
 from __future__ import annotations
@@ -36,14 +37,6 @@ HUE_BANDS: dict[str, tuple[tuple[int, int], ...]] = {
 MIN_SATURATION = 100  # the table and the arm stay below 25
 MIN_VALUE = 40
 
-# Camera defaults of the scene (lcil/sim/arena.xml): 1.4 m above the table point
-# (0.5, 0), 24.2 deg fovy, image up = +x; the robot's base is at the origin.
-CAMERA_HEIGHT = 1.4
-CAMERA_FOVY_DEG = 24.2
-CAMERA_X = 0.5
-
-
-
 class DetectorInputError(ValueError):
     """The image is not an RGB frame the detector can read."""
 
@@ -57,16 +50,19 @@ class Detection(Coloured):
     point: tuple[float, float] = (0.0, 0.0)  # action point in [0, 1]: cup centre, bin's next free slot
 
 
-def pixels_per_metre(image_height: int, at_height: float = 0.0) -> float:
-    """Image scale for points ``at_height`` above the table."""
-    focal = 0.5 * image_height / math.tan(math.radians(CAMERA_FOVY_DEG) / 2)
-    return focal / (CAMERA_HEIGHT - at_height)
+def pixels_per_metre(calibration, at_height: float = 0.0) -> float:
+    """Image scale for points ``at_height`` above the table, seen by a camera looking
+    (nearly) straight down: its focal length over its height above them."""
+    return calibration.focal / (calibration.position[2] - at_height)
 
 
 class ColorDetector:
     """Detect the scene's objects in (H, W, 3) uint8 RGB frames."""
 
-    def __init__(self, colors: tuple[str, ...] = COLOR_NAMES):
+    def __init__(self, colors: tuple[str, ...] = COLOR_NAMES, calibration=None):
+        """``calibration``: the camera's intrinsics and pose (:class:`lcil.sim.camera.Calibration`);
+        None: the arena's top camera at its nominal pose, at the size of each image."""
+        self.calibration = calibration
         for c in colors:
             if c not in HUE_BANDS:
                 raise ValueError(f"no hue band for colour {c!r}; known: {', '.join(HUE_BANDS)}")
@@ -81,8 +77,9 @@ class ColorDetector:
         """Free cups and bins in ``image``."""
         _check_image(image)
         h, w = image.shape[:2]
-        ppm = pixels_per_metre(h)
-        cup_px = 2 * CUP_RADIUS * pixels_per_metre(h, CUP_HEIGHT)  # the rim, nearer the camera
+        camera = self._camera(h, w)
+        ppm = pixels_per_metre(camera)
+        cup_px = 2 * CUP_RADIUS * pixels_per_metre(camera, CUP_HEIGHT)  # the rim, nearer the camera
         bin_px = 2 * BIN_OUTER_HALF * ppm
         min_area = 0.15 * math.pi * (CUP_RADIUS * ppm) ** 2  # a cup with most of it hidden
 
@@ -108,6 +105,8 @@ class ColorDetector:
                     points = cv2.findNonZero((comp[y : y + bh, x : x + bw] == j).astype(np.uint8))
                     points = points + np.array([x, y], dtype=np.int32)
                     hull = cv2.convexHull(points)
+                    if min(cv2.minAreaRect(hull)[1]) < 0.45 * bin_px:
+                        continue  # long and thin (a shadow's edge, a strip of colour): no square bin
                     bins.append((Detection("bin", color, bbox, area), hull))
                 elif size <= 1.6 * cup_px:
                     centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
@@ -116,12 +115,24 @@ class ColorDetector:
         free = [cup for cup, centre in cups if not any(cv2.pointPolygonTest(hull, centre, False) >= 0 for _, hull in bins)]
         found_bins = []
         for b, hull in bins:
-            point = self._next_free_slot(hull, labels, hsv, self.colors.index(b.color), ppm, (h, w))
+            point = self._next_free_slot(hull, labels, hsv, self.colors.index(b.color), camera)
             found_bins.append(Detection(b.type, b.color, b.bbox, b.pixels, point))
         return found_bins + free
 
+    def _camera(self, height: int, width: int):
+        if self.calibration is None:
+            from lcil.sim.camera import top_camera
+
+            return top_camera(height, width)
+        if (self.calibration.height, self.calibration.width) != (height, width):
+            raise DetectorInputError(
+                f"image {height}x{width} does not match the camera's calibration "
+                f"{self.calibration.height}x{self.calibration.width}"
+            )
+        return self.calibration
+
     @staticmethod
-    def _next_free_slot(hull, labels, hsv, color_index, ppm, size) -> tuple[float, float]:
+    def _next_free_slot(hull, labels, hsv, color_index, camera) -> tuple[float, float]:
         """The free slot nearest the robot's base, as the expert chooses it.
 
         The bin's four slot centres lie at table level around its floor's centre
@@ -130,11 +141,12 @@ class ColorDetector:
         colour, its rim and the shade inside it (brightness alone cannot tell: bright
         colours clip at full value for floor and cup alike).
         """
-        h, w = size
-        floor, axes = bin_floor(hull, (h, w))  # the bin's middle: never under a cup
+        h, w = camera.height, camera.width
+        floor, axes = bin_floor(hull, camera)  # the bin's middle: never under a cup
+        ppm = pixels_per_metre(camera)
         offset = BIN_SLOT_OFFSET * ppm
         slots = [floor + offset * (a * axes[0] + b * axes[1]) for a in (1, -1) for b in (1, -1)]
-        base = np.array([w / 2, h / 2 + CAMERA_X * ppm])  # the robot's base, below the image
+        base = camera.project(np.zeros((1, 3)))[0]  # the robot's base, below the image
         radius = max(1, int(round(0.6 * CUP_RADIUS * ppm)))
 
         def disc(p):  # p continuous: the pixel holding it is its floor
@@ -162,22 +174,21 @@ class ColorDetector:
         return table, [detections[i] for i in order]
 
 
-def bin_floor(hull: np.ndarray, size: tuple[int, int]) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+def bin_floor(hull: np.ndarray, camera) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
     """The table-level centre of a bin (pixels, continuous: pixel i spans [i, i+1]) and
     its two side directions (its hull's minimum-area rectangle), from its outline's
-    convex hull (pixel indices).
+    convex hull (pixel indices), seen by ``camera`` (a calibration).
 
-    The camera looks straight down, so a point ``z`` above the table is seen at
-    ``H / (H - z)`` times its table-level distance from the principal point. Along a
-    side's direction the outline ends at that wall's top edge where the wall faces away
-    from the principal point, and at its foot where its outer face is turned to the
+    The camera looks (nearly) straight down, so a point ``z`` above the table is seen at
+    ``H / (H - z)`` times its table-level distance from the point below the camera.
+    Along a side's direction the outline ends at that wall's top edge where the wall
+    faces away from that point, and at its foot where its outer face is turned to the
     camera; each end is scaled back to table level accordingly. (Taking the whole
     outline as if at wall height puts the slots 2 mm towards the image centre for bins
     0.2-0.3 m out: a sixth of a cup's margin in its slot.)
     """
-    h, w = size
-    principal = np.array([w / 2, h / 2])
-    lift = CAMERA_HEIGHT / (CAMERA_HEIGHT - BIN_WALL_HEIGHT)
+    principal = camera.project(camera.nadir[None])[0]
+    lift = camera.position[2] / (camera.position[2] - BIN_WALL_HEIGHT)
     corners = cv2.boxPoints(cv2.minAreaRect(hull))
     axes = tuple((e / np.linalg.norm(e)) for e in (corners[1] - corners[0], corners[2] - corners[1]))
     points = hull.reshape(-1, 2).astype(np.float64) + 0.5 - principal  # pixel centres

@@ -52,6 +52,11 @@ WORKSPACE_X = (0.30, 0.68)
 WORKSPACE_Y = (-0.36, 0.36)
 
 
+# Independent random streams per split: "train" scene 5 and "eval" scene 5 differ,
+# so evaluation scenes never repeat a training scene, whatever seeds are chosen.
+SPLITS = {"train": 0, "eval": 1}
+
+
 class SceneError(ValueError):
     """A scene description or scene request that cannot be built."""
 
@@ -139,6 +144,8 @@ class SceneSpec:
     seed: int | None = None
     split: str = "train"
     extra: dict[str, Any] = field(default_factory=dict, compare=False)
+    # How the scene looks (lcil.scene.look.WorldSpec); None: the thesis world.
+    world: Any = None
 
     @property
     def cups(self) -> list[int]:
@@ -161,11 +168,14 @@ class SceneSpec:
         return BIN_CAPACITY - sum(b.holds(self.objects[i].x, self.objects[i].y) for i in self.cups)
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        d = {
             "seed": self.seed,
             "split": self.split,
             "objects": [asdict(o) for o in self.objects],
         }
+        if self.world is not None:
+            d["world"] = self.world.to_dict()
+        return d
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict())
@@ -185,4 +195,20 @@ class SceneSpec:
             )
         except (KeyError, TypeError) as exc:
             raise SceneError(f"malformed scene description: missing or invalid {exc}") from exc
-        return cls(objects=objects, seed=data.get("seed"), split=data.get("split", "train"))
+        world = None
+        if data.get("world") is not None:
+            from lcil.scene.look import WorldSpec
+
+            try:
+                world = WorldSpec.from_dict(data["world"])
+            except (KeyError, TypeError) as exc:
+                raise SceneError(f"malformed scene description: its world has a missing or invalid {exc}") from exc
+        return cls(objects=objects, seed=data.get("seed"), split=data.get("split", "train"), world=world)
+
+
+def point_to_bin_distance(x: float, y: float, b: ObjectSpec) -> float:
+    """Distance from (x, y) to bin ``b``'s outer footprint (0 inside it)."""
+    c, s = math.cos(b.yaw), math.sin(b.yaw)
+    lx, ly = c * (x - b.x) + s * (y - b.y), -s * (x - b.x) + c * (y - b.y)
+    dx, dy = max(abs(lx) - BIN_OUTER_HALF, 0.0), max(abs(ly) - BIN_OUTER_HALF, 0.0)
+    return math.hypot(dx, dy)

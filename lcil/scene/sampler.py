@@ -3,12 +3,14 @@
 1-4 cups, 1-3 bins of distinct colours, at most six objects, random poses with
 enough free space around every object for the open gripper to reach it. Recorded
 scenes may also start with cups standing in their bins (``SceneConfig.prefill``).
+How a scene looks (lighting, table, camera, distractors) is its world
+(:mod:`lcil.scene.world`, ``SceneConfig.world``), drawn from streams of its own.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -22,10 +24,13 @@ from lcil.scene.objects import (
     WORKSPACE_X,
     WORKSPACE_Y,
     ObjectSpec,
+    SPLITS,
     SceneError,
     SceneSpec,
     check_color,
+    point_to_bin_distance,
 )
+from lcil.scene.world import WorldConfig, sample_world
 
 # Free space the open gripper needs: its pads reach 5.2 cm from a cup's axis.
 MIN_CUP_CUP_DISTANCE = 0.09  # centre to centre
@@ -43,9 +48,6 @@ MAX_OBJECTS = 6
 # (strict task completion 0.983 against 0.988-0.993 on empty bins; BENCHMARKS.md).
 RECORD_PREFILL = 0.0
 
-# Independent random streams per split: "train" scene 5 and "eval" scene 5 differ,
-# so evaluation scenes never repeat a training scene, whatever seeds are chosen.
-SPLITS = {"train": 0, "eval": 1}
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,7 @@ class SceneConfig:
     # (BENCHMARKS.md, issue 13). Those cups are the bin's contents: no command moves
     # them, and the object table does not list them.
     prefill: float = 0.0
+    world: WorldConfig = field(default_factory=WorldConfig)
 
     def __post_init__(self) -> None:
         for c in (*self.cup_colors, *self.bin_colors):
@@ -137,7 +140,8 @@ def sample_scene(seed: int, config: SceneConfig | None = None, split: str = "tra
             rng, cup_colors, cups, lambda r, c: _sample_cup(r, c, bins, cups)
         ):
             inside = _prefill(seed, split, config, bins) if config.prefill > 0 else []
-            return SceneSpec(objects=tuple(cups + inside + bins), seed=seed, split=split)
+            objects = tuple(cups + inside + bins)
+            return SceneSpec(objects=objects, seed=seed, split=split, world=sample_world(config.world, objects, seed, split))
     raise SceneError(f"could not lay out {n_cups} cups and {n_bins} bins without collisions")
 
 
@@ -196,14 +200,6 @@ def _sample_cup(rng, color, bins, cups) -> ObjectSpec | None:
     if any(point_to_bin_distance(x, y, b) < MIN_CUP_BIN_CLEARANCE for b in bins):
         return None
     return ObjectSpec("cup", color, x, y, yaw)
-
-
-def point_to_bin_distance(x: float, y: float, b: ObjectSpec) -> float:
-    """Distance from (x, y) to bin ``b``'s outer footprint (0 inside it)."""
-    c, s = math.cos(b.yaw), math.sin(b.yaw)
-    lx, ly = c * (x - b.x) + s * (y - b.y), -s * (x - b.x) + c * (y - b.y)
-    dx, dy = max(abs(lx) - BIN_OUTER_HALF, 0.0), max(abs(ly) - BIN_OUTER_HALF, 0.0)
-    return math.hypot(dx, dy)
 
 
 def _bin_corners(b: ObjectSpec) -> list[tuple[float, float]]:

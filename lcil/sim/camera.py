@@ -9,6 +9,7 @@ are x right, y up, looking along -z; the rotation below turns one into the other
 
 from __future__ import annotations
 
+import functools
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -46,6 +47,18 @@ class Calibration:
         uv = cam @ self.intrinsics.T
         return uv[:, :2] / uv[:, 2:3]
 
+    def to_table(self, pixels: np.ndarray, height: float = 0.0) -> np.ndarray:
+        """(column, row) pixels (N, 2) -> base-frame points (N, 3) on the plane z = ``height``."""
+        pixels = np.atleast_2d(np.asarray(pixels, dtype=float))
+        rays = np.column_stack([pixels, np.ones(len(pixels))]) @ np.linalg.inv(self.intrinsics).T @ self.rotation.T
+        t = (height - self.position[2]) / rays[:, 2]
+        return self.position + rays * t[:, None]
+
+    @property
+    def nadir(self) -> np.ndarray:
+        """The table point straight below the camera, (x, y, 0) in the base frame."""
+        return np.array([self.position[0], self.position[1], 0.0])
+
     def to_dict(self) -> dict:
         pose = np.eye(4)
         pose[:3, :3], pose[:3, 3] = self.rotation, self.position
@@ -59,8 +72,8 @@ class Calibration:
         }
 
 
-def top_camera(height: int, width: int) -> Calibration:
-    """The calibration of the top camera rendering ``height`` x ``width`` images."""
+@functools.lru_cache(maxsize=1)
+def _arena_camera() -> tuple[np.ndarray, np.ndarray, float]:
     element = ET.parse(ARENA).getroot().find(f".//camera[@name='{CAMERA_NAME}']")
     if element is None:
         raise ValueError(f"{ARENA} has no camera named {CAMERA_NAME!r}")
@@ -69,5 +82,42 @@ def top_camera(height: int, width: int) -> Calibration:
     x_axis /= np.linalg.norm(x_axis)
     y_axis -= x_axis * (x_axis @ y_axis)  # as MuJoCo does: y made orthogonal to x
     y_axis /= np.linalg.norm(y_axis)
-    mujoco_axes = np.stack([x_axis, y_axis, np.cross(x_axis, y_axis)], axis=1)
-    return Calibration(width, height, float(element.get("fovy")), position, mujoco_axes @ _MUJOCO_TO_OPENCV)
+    return position, np.stack([x_axis, y_axis, np.cross(x_axis, y_axis)], axis=1), float(element.get("fovy"))
+
+
+def nominal_pose() -> tuple[np.ndarray, np.ndarray]:
+    """The top camera's position and MuJoCo axes (columns x, y, z) as the arena defines them."""
+    position, axes, _ = _arena_camera()
+    return position.copy(), axes.copy()
+
+
+def _rotation(axis: int, degrees: float) -> np.ndarray:
+    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    i, j = [k for k in range(3) if k != axis]
+    r = np.eye(3)
+    r[i, i], r[i, j], r[j, i], r[j, j] = c, -s, s, c
+    return r
+
+
+def camera_pose(jitter=None) -> tuple[np.ndarray, np.ndarray]:
+    """Position and MuJoCo axes of the top camera, moved by ``jitter``
+    (:class:`lcil.scene.world.CameraJitter`; None: the nominal pose). The rotations
+    turn the camera about its own axes: pitch about x (the image's rows), roll
+    about y (its columns), yaw about the view axis."""
+    position, axes = nominal_pose()
+    if jitter is None:
+        return position, axes
+    turn = _rotation(0, jitter.pitch_deg) @ _rotation(1, jitter.roll_deg) @ _rotation(2, jitter.yaw_deg)
+    return position + np.array([jitter.dx, jitter.dy, jitter.dz]), axes @ turn
+
+
+def top_camera(height: int, width: int, jitter=None) -> Calibration:
+    """The calibration of the top camera rendering ``height`` x ``width`` images,
+    at its nominal pose or moved by ``jitter`` (a scene world's camera)."""
+    position, mujoco_axes = camera_pose(jitter)
+    return Calibration(width, height, _arena_camera()[2], position, mujoco_axes @ _MUJOCO_TO_OPENCV)
+
+
+def scene_camera(height: int, width: int, world=None) -> Calibration:
+    """The top camera of a scene whose look is ``world`` (None: the thesis world)."""
+    return top_camera(height, width, None if world is None else world.camera)

@@ -27,8 +27,9 @@ from lcil.scene.objects import (
 _HERE = os.path.dirname(__file__)
 
 
-def _rgba(color: str, alpha: float = 1.0) -> tuple[float, float, float, float]:
-    return (*COLORS[color], alpha)
+def _rgba(color: str, rgb: tuple[float, float, float] | None = None) -> tuple[float, float, float, float]:
+    """The palette's colour, or ``rgb`` (a shade of it, :mod:`lcil.scene.world`)."""
+    return (*(COLORS[color] if rgb is None else rgb), 1.0)
 
 
 class TableArena(composer.Arena):
@@ -42,11 +43,11 @@ class TableArena(composer.Arena):
 class Cup(composer.Entity):
     """An open cup: a bottom disc and a ring of wall boxes that start above the disc."""
 
-    def _build(self, color: str, name: str = "cup") -> None:
+    def _build(self, color: str, name: str = "cup", rgb: tuple[float, float, float] | None = None) -> None:
         self._mjcf_root = mjcf.RootElement(model=name)
         self._mjcf_root.compiler.angle = "radian"
         body = self._mjcf_root.worldbody
-        rgba = _rgba(color)
+        rgba = _rgba(color, rgb)
         half_bottom = CUP_BOTTOM_THICKNESS / 2
         body.add(
             "geom",
@@ -83,11 +84,11 @@ class Cup(composer.Entity):
 class Bin(composer.Entity):
     """An open square bin, fixed to the table: four walls, the table is its floor."""
 
-    def _build(self, color: str, name: str = "bin") -> None:
+    def _build(self, color: str, name: str = "bin", rgb: tuple[float, float, float] | None = None) -> None:
         self._mjcf_root = mjcf.RootElement(model=name)
         self._mjcf_root.compiler.angle = "radian"
         body = self._mjcf_root.worldbody
-        rgba = _rgba(color)
+        rgba = _rgba(color, rgb)
         half_t = BIN_WALL_THICKNESS / 2
         half_h = BIN_WALL_HEIGHT / 2
         centre = BIN_INNER_HALF + half_t
@@ -112,6 +113,29 @@ class Bin(composer.Entity):
             contype=0,
             conaffinity=0,
         )
+
+    @property
+    def mjcf_model(self):
+        return self._mjcf_root
+
+
+class Distractor(composer.Entity):
+    """Clutter no command names (:class:`lcil.scene.world.Distractor`), fixed to the table
+    like a bin: the arm can touch it, nothing moves it."""
+
+    def _build(self, spec, name: str = "distractor") -> None:
+        self._mjcf_root = mjcf.RootElement(model=name)
+        body = self._mjcf_root.worldbody
+        h, rgba = spec.half_size, (*spec.rgb, 1.0)
+        shapes = {
+            "box": dict(type="box", size=[h, h, spec.height / 2], pos=[0, 0, spec.height / 2]),
+            "cylinder": dict(type="cylinder", size=[h, spec.height / 2], pos=[0, 0, spec.height / 2]),
+            "sphere": dict(type="sphere", size=[h], pos=[0, 0, h]),
+            # lying on its side along x: radius 0.6 h, the round ends reaching 1.6 h
+            "capsule": dict(type="capsule", size=[0.6 * h, h], pos=[0, 0, 0.6 * h], quat=[0.7071068, 0, 0.7071068, 0]),
+            "ellipsoid": dict(type="ellipsoid", size=[1.6 * h, h, 0.7 * h], pos=[0, 0, 0.7 * h]),
+        }
+        body.add("geom", name="shape", rgba=rgba, **shapes[spec.shape])
 
     @property
     def mjcf_model(self):

@@ -60,6 +60,31 @@ class OffscreenRenderer:
         mujoco.mjr_readPixels(self._buffer, None, self._rect, self._context)
         return np.flipud(self._buffer).copy()
 
+    def segment(self, data: mujoco.MjData, camera_id: int) -> np.ndarray:
+        """The geom id seen at each pixel, (height, width) int32, -1 where no geom is
+        (MuJoCo's segmentation rendering: each geom drawn in a colour encoding its id)."""
+        _shared_gl()
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
+        self._camera.fixedcamid = camera_id
+        mujoco.mjv_updateScene(
+            self._model, data, self._option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL.value, self._scene
+        )
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        try:
+            mujoco.mjr_render(self._rect, self._scene, self._context)
+            mujoco.mjr_readPixels(self._buffer, None, self._rect, self._context)
+        finally:
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = False
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = False
+        pixels = np.flipud(self._buffer).astype(np.int64)
+        segid = pixels[..., 0] + (pixels[..., 1] << 8) + (pixels[..., 2] << 16)  # 0: background, else segid + 1
+        lookup = np.full(self._scene.ngeom + 1, -1, dtype=np.int32)
+        for g in self._scene.geoms[: self._scene.ngeom]:
+            if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                lookup[g.segid + 1] = g.objid
+        return lookup[np.clip(segid, 0, self._scene.ngeom)]
+
     def close(self) -> None:
         if self._context is not None:
             _shared_gl()

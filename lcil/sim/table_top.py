@@ -28,10 +28,11 @@ from lcil.scene.objects import (
 from lcil.scene.object_table import build_table
 from lcil.scene.robot import MAX_OPENING, NATURAL_YAW_OFFSET, REST_POSTURE
 from lcil.sim import checks
-from lcil.sim.entities import Bin, Cup, TableArena
+from lcil.sim.entities import Bin, Cup, Distractor, TableArena
 from lcil.sim.ik import ArmIK, gripper_down
 from lcil.sim.panda import DEFAULT_VISUAL, Panda
 from lcil.sim.render import OffscreenRenderer
+from lcil.sim.world import apply_world
 
 __all__ = ["CameraConfig", "ObjectState", "TableTop", "HOME_TCP", "HOME_YAW"]
 
@@ -85,17 +86,27 @@ class TableTop:
         self.arena.attach(self.arm)
         self._cup_entities: dict[int, Cup] = {}
         self._bin_entities: dict[int, Bin] = {}
+        world = scene.world  # how the scene looks (lcil.scene.world); None: the thesis world
+        apply_world(self.arena, world)
         for i, obj in enumerate(scene.objects):
+            rgb = None if world is None else world.shade(i)
             if obj.type == "cup":
-                entity = Cup(obj.color, name=f"cup{i}")
+                entity = Cup(obj.color, name=f"cup{i}", rgb=rgb)
                 frame = self.arena.add_free_entity(entity)
                 self._cup_entities[i] = entity
             else:
-                entity = Bin(obj.color, name=f"bin{i}")
+                entity = Bin(obj.color, name=f"bin{i}", rgb=rgb)
                 frame = self.arena.attach(entity)
                 self._bin_entities[i] = entity
             frame.pos = [obj.x, obj.y, 0.0]
             frame.quat = [math.cos(obj.yaw / 2), 0.0, 0.0, math.sin(obj.yaw / 2)]
+        self._distractors: list[Distractor] = []
+        for k, d in enumerate(() if world is None else world.clutter):
+            entity = Distractor(d, name=f"distractor{k}")
+            frame = self.arena.attach(entity)
+            frame.pos = [d.x, d.y, 0.0]
+            frame.quat = [math.cos(d.yaw / 2), 0.0, 0.0, math.sin(d.yaw / 2)]
+            self._distractors.append(entity)
         self._spares: list[tuple[str, Cup]] = []
         for k, color in enumerate(spare_cups):
             entity = Cup(color, name=f"spare{k}")
@@ -195,6 +206,27 @@ class TableTop:
         if self._renderer is None:
             self._renderer = OffscreenRenderer(self.model, self.camera.height, self.camera.width)
         return self._renderer.render(self.data, self._cam_id)
+
+    def calibration(self):
+        """The top camera's intrinsics and pose (:class:`lcil.sim.camera.Calibration`) in this scene's world."""
+        from lcil.sim.camera import scene_camera
+
+        return scene_camera(self.camera.height, self.camera.width, self.scene.world)
+
+    def segmentation(self) -> np.ndarray:
+        """What each pixel of :meth:`render` shows, (height, width) int16: scene object i
+        as i (cups and bins), distractor k as -2 - k, anything else (table, arm) -1.
+        The labels a learned detector trains on: the simulator knows every pixel."""
+        if self._renderer is None:
+            self._renderer = OffscreenRenderer(self.model, self.camera.height, self.camera.width)
+        geoms = self._renderer.segment(self.data, self._cam_id)
+        lookup = np.full(self.model.ngeom + 1, -1, dtype=np.int16)  # index -1 (no geom) -> -1
+        entities = [(i, e) for i, e in {**self._cup_entities, **self._bin_entities}.items()]
+        entities += [(-2 - k, e) for k, e in enumerate(self._distractors)]
+        for label, entity in entities:
+            ids = np.array(self.physics.bind(entity.mjcf_model.find_all("geom")).element_id).ravel()
+            lookup[ids] = label
+        return lookup[geoms]
 
     def tcp_position(self) -> np.ndarray:
         return self.data.site_xpos[self._tcp_site].copy()

@@ -1,0 +1,79 @@
+"""The world benchmark: the thesis world and each axis of the varied one x runner
+(``lcil bench worlds``), one table and one plot.
+
+A sweep is a folder of ordinary ``lcil eval`` runs, ``<root>/<world>/<runner>/``, so
+each cell can be opened or re-run on its own; the same evaluation scenes (layouts and
+commands) in every row, so the rows differ by the look alone.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from lcil.scene.world import AXES, WorldConfig
+
+ROWS: tuple[str, ...] = ("thesis", *AXES, "all")
+RUNNERS: dict[str, str] = {"lcil": "lcil policy", "expert": "expert oracle"}
+
+
+def world_of(row: str) -> WorldConfig | None:
+    if row not in ROWS:
+        raise ValueError(f"unknown world row {row!r}; choose from {', '.join(ROWS)}")
+    return None if row == "thesis" else WorldConfig.preset("varied", row)
+
+
+def cell_dir(root: Path, row: str, runner: str) -> Path:
+    return Path(root) / row / runner
+
+
+def _metrics(root: Path, row: str, runner: str) -> dict | None:
+    path = cell_dir(root, row, runner) / "metrics.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def table(root: Path, runners: tuple[str, ...]) -> str:
+    """Strict task completion (and detection, pick, strict place) per world row and runner."""
+    lines = [
+        "| world | " + " | ".join(f"{RUNNERS[r]}: task completion (strict) / detection / pick / strict place" for r in runners) + " |",
+        "|---|" + "---|" * len(runners),
+    ]
+    for row in ROWS:
+        cells = []
+        for r in runners:
+            m = _metrics(root, row, r)
+            if m is None:
+                cells.append("-")
+                continue
+            o = m["overall"]
+            det = o.get("detection")
+            cells.append(f"**{o['task_completion']:.3f}** / {det:.3f} / {o['pick']:.3f} / {o['place_strict']:.3f}"
+                         if det is not None else f"**{o['task_completion']:.3f}**")
+        if any(c != "-" for c in cells):
+            lines.append(f"| {row if row == 'thesis' else 'varied, axis ' + row} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(root: Path, runners: tuple[str, ...], path: Path) -> Path:
+    """Strict task completion per world row, one bar per runner."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from lcil.evaluation.report import save_figure
+
+    fig, ax = plt.subplots(figsize=(7.0, 3.2), dpi=120)
+    width = 0.8 / max(len(runners), 1)
+    for k, r in enumerate(runners):
+        values = [(_metrics(root, row, r) or {}).get("overall", {}).get("task_completion") for row in ROWS]
+        xs = np.arange(len(ROWS)) + (k - (len(runners) - 1) / 2) * width
+        ax.bar(xs, [v if v is not None else 0.0 for v in values], width, label=RUNNERS[r])
+    ax.axhline(0.95, color="grey", lw=0.8, ls="--")
+    ax.set_xticks(range(len(ROWS)), ROWS)
+    ax.set_ylim(0, 1.02)
+    ax.set_ylabel("task completion (strict)")
+    ax.legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    return save_figure(fig, path)

@@ -1,0 +1,204 @@
+"""A learned detector: a small fully convolutional network labels every pixel with an
+object class (type and colour) or background, trained on images the simulator labels
+itself (:meth:`lcil.sim.table_top.TableTop.segmentation`), in varied worlds.
+
+The thesis used a Faster R-CNN; nothing pre-trained can be downloaded here, and a
+table-top view with at most a few dozen objects needs no proposals: per-pixel classes,
+then connected components per class, give the type, colour and box of each object, and
+the bins' next free slots are read from the same label map (a slot is free where the
+floor around its centre is labelled as the bin). Distractors, the table and the arm are
+background, so the network learns what no hue threshold can: a red ball is not a red
+cup, a cup under warm light is still blue.
+
+Pure torch / OpenCV at inference; the simulator only for the training data
+(:mod:`lcil.perception.detector_training`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from torch import nn
+
+from lcil.perception.detector import Detection, DetectorInputError, _check_image, bin_floor, pixels_per_metre
+from lcil.scene.object_table import SLOTS, build_table
+from lcil.scene.objects import BIN_OUTER_HALF, BIN_SLOT_OFFSET, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, OBJECT_TYPES, decode_class
+
+CLASSES = 1 + len(OBJECT_TYPES) * len(COLOR_NAMES)  # 0: background; else the object table's class id
+WEIGHTS_FILE = "detector.pt"
+CONFIG_FILE = "detector.json"
+
+
+@dataclass(frozen=True)
+class NetConfig:
+    width: int = 16  # channels of the first stage; later stages double it
+    scale: int = 2  # input images are shrunk by this factor before the network
+
+    def to_dict(self) -> dict:
+        return {"width": self.width, "scale": self.scale, "classes": CLASSES}
+
+
+def _block(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 3, stride=stride, padding=dilation, dilation=dilation, bias=False),
+        nn.BatchNorm2d(cout),
+        nn.ReLU(inplace=True),
+    )
+
+
+class PixelNet(nn.Module):
+    """Encoder at 1/2, 1/4 and 1/8 of its input (the last with dilations for context),
+    a decoder with skips back to 1/2, logits upsampled to the input's size. Most of
+    the work is at low resolution: ~0.15 GFLOP for a 120x160 input at width 16."""
+
+    def __init__(self, config: NetConfig = NetConfig()):
+        super().__init__()
+        w = config.width
+        self.stem = nn.Sequential(_block(3, w, stride=2), _block(w, w))
+        self.down1 = nn.Sequential(_block(w, 2 * w, stride=2), _block(2 * w, 2 * w))
+        self.down2 = nn.Sequential(_block(2 * w, 4 * w, stride=2), _block(4 * w, 4 * w, dilation=2), _block(4 * w, 4 * w, dilation=4))
+        self.up2 = _block(4 * w + 2 * w, 2 * w)
+        self.up1 = _block(2 * w + w, w)
+        self.head = nn.Conv2d(w, CLASSES, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        s0 = self.stem(x)
+        s1 = self.down1(s0)
+        s2 = self.down2(s1)
+        u = nn.functional.interpolate(s2, size=s1.shape[-2:], mode="bilinear", align_corners=False)
+        u = self.up2(torch.cat([u, s1], 1))
+        u = nn.functional.interpolate(u, size=s0.shape[-2:], mode="bilinear", align_corners=False)
+        logits = self.head(self.up1(torch.cat([u, s0], 1)))
+        return nn.functional.interpolate(logits, size=x.shape[-2:], mode="bilinear", align_corners=False)
+
+
+def to_input(images: np.ndarray, scale: int) -> torch.Tensor:
+    """(N, H, W, 3) uint8 -> (N, 3, H/scale, W/scale) float in [-1, 1]."""
+    x = torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float() / 127.5 - 1.0
+    return nn.functional.avg_pool2d(x, scale) if scale > 1 else x
+
+
+def class_map(segmentation: np.ndarray, class_ids: dict[int, int]) -> np.ndarray:
+    """A segmentation (scene object index per pixel; distractors and the rest negative)
+    as per-pixel class ids (0: background)."""
+    lookup = np.zeros(int(max(class_ids, default=0)) + 2, dtype=np.int64)
+    for index, cid in class_ids.items():
+        lookup[index] = cid
+    out = np.zeros(segmentation.shape, dtype=np.int64)
+    mine = segmentation >= 0
+    out[mine] = lookup[segmentation[mine]]
+    return out
+
+
+class LearnedDetector:
+    """Detect cups and bins with a trained :class:`PixelNet` (same interface as
+    :class:`lcil.perception.detector.ColorDetector`)."""
+
+    def __init__(self, model: PixelNet, config: NetConfig, calibration=None):
+        self.model = model.eval()
+        self.config = config
+        self.calibration = calibration
+
+    @classmethod
+    def load(cls, folder: str | Path, calibration=None) -> LearnedDetector:
+        folder = Path(folder)
+        weights, meta = folder / WEIGHTS_FILE, folder / CONFIG_FILE
+        if not weights.is_file() or not meta.is_file():
+            raise FileNotFoundError(f"{folder} holds no trained detector ({WEIGHTS_FILE} and {CONFIG_FILE}); "
+                                    "train one with `lcil train-detector`")
+        saved = json.loads(meta.read_text())
+        if saved.get("classes") != CLASSES:
+            raise ValueError(f"{folder}: the detector labels {saved.get('classes')} classes, this lcil {CLASSES}")
+        config = NetConfig(width=int(saved["width"]), scale=int(saved["scale"]))
+        model = PixelNet(config)
+        model.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
+        return cls(model, config, calibration)
+
+    def with_calibration(self, calibration) -> LearnedDetector:
+        """The same network for another scene's camera."""
+        return LearnedDetector(self.model, self.config, calibration)
+
+    def labels(self, image: np.ndarray) -> np.ndarray:
+        """Per-pixel class ids at the image's size."""
+        _check_image(image)
+        h, w = image.shape[:2]
+        if h % self.config.scale or w % self.config.scale:
+            raise DetectorInputError(f"image {h}x{w} is not a multiple of the detector's scale {self.config.scale}")
+        with torch.inference_mode():
+            logits = self.model(to_input(image[None], self.config.scale))
+            logits = nn.functional.interpolate(logits, size=(h, w), mode="bilinear", align_corners=False)
+        return logits[0].argmax(0).numpy().astype(np.int64)
+
+    def detect(self, image: np.ndarray) -> list[Detection]:
+        h, w = image.shape[:2]
+        camera = self._camera(h, w)
+        labels = self.labels(image)
+        ppm = pixels_per_metre(camera)
+        cup_px = 2 * CUP_RADIUS * pixels_per_metre(camera, CUP_HEIGHT)
+        bin_px = 2 * BIN_OUTER_HALF * ppm
+        min_area = 0.15 * math.pi * (CUP_RADIUS * ppm) ** 2
+        cups, bins = [], []
+        for cid in np.unique(labels):
+            decoded = decode_class(int(cid)) if cid else None
+            if decoded is None:
+                continue
+            obj_type, color = decoded
+            n, comp, stats, _ = cv2.connectedComponentsWithStats((labels == cid).astype(np.uint8), connectivity=8)
+            for j in range(1, n):
+                x, y, bw, bh, area = (int(v) for v in stats[j])
+                if area < min_area or (obj_type == "bin" and max(bw, bh) < 0.55 * bin_px) or (obj_type == "cup" and max(bw, bh) > 1.6 * cup_px):
+                    continue  # specks, or a part too small or too large for its class
+                bbox = (x / w, y / h, (x + bw) / w, (y + bh) / h)
+                if obj_type == "bin":
+                    points = cv2.findNonZero((comp[y : y + bh, x : x + bw] == j).astype(np.uint8)) + np.array([x, y], dtype=np.int32)
+                    bins.append((Detection("bin", color, bbox, area), cv2.convexHull(points), int(cid)))
+                else:
+                    centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
+                    cups.append(Detection("cup", color, bbox, area, centre))
+        # a cup inside a bin is the bin's contents, as in the recorded tables
+        free = [c for c in cups if not any(cv2.pointPolygonTest(hull, (c.point[0] * w, c.point[1] * h), False) >= 0 for _, hull, _ in bins)]
+        found = [Detection(b.type, b.color, b.bbox, b.pixels, self._next_free_slot(hull, labels, cid, camera)) for b, hull, cid in bins]
+        return found + free
+
+    @staticmethod
+    def _next_free_slot(hull, labels, bin_class: int, camera) -> tuple[float, float]:
+        """The free slot nearest the robot's base: around a free slot's centre the floor
+        is labelled as the bin; a cup there (of any colour) is labelled a cup."""
+        h, w = camera.height, camera.width
+        floor, axes = bin_floor(hull, camera)
+        ppm = pixels_per_metre(camera)
+        offset = BIN_SLOT_OFFSET * ppm
+        base = camera.project(np.zeros((1, 3)))[0]
+        radius = max(1, int(round(0.6 * CUP_RADIUS * ppm)))
+        free = []
+        for a in (1, -1):
+            for b in (1, -1):
+                p = floor + offset * (a * axes[0] + b * axes[1])
+                r, c = int(math.floor(p[1])), int(math.floor(p[0]))
+                patch = labels[max(r - radius, 0) : min(r + radius + 1, h), max(c - radius, 0) : min(c + radius + 1, w)]
+                if patch.size and (patch != bin_class).mean() < 0.1:
+                    free.append((float(np.linalg.norm(p - base)), tuple(p)))
+        chosen = min(free)[1] if free else tuple(floor)
+        return chosen[0] / w, chosen[1] / h
+
+    def _camera(self, height: int, width: int):
+        if self.calibration is None:
+            from lcil.sim.camera import top_camera
+
+            return top_camera(height, width)
+        if (self.calibration.height, self.calibration.width) != (height, width):
+            raise DetectorInputError(
+                f"image {height}x{width} does not match the camera's calibration {self.calibration.height}x{self.calibration.width}"
+            )
+        return self.calibration
+
+    def object_table(self, image: np.ndarray) -> tuple[np.ndarray, list[Detection]]:
+        detections = self.detect(image)[:SLOTS]
+        table, order = build_table([d.class_id for d in detections], [d.bbox for d in detections], [d.point for d in detections])
+        return table, [detections[i] for i in order]

@@ -1,0 +1,179 @@
+"""``lcil train-detector``: the learned detector's recipe (:mod:`lcil.perception.learned`).
+
+Training images come from the simulator, which labels every pixel itself
+(:meth:`lcil.sim.table_top.TableTop.segmentation`): training-split scenes in the
+varied world (every axis; held-out values never drawn) and in the thesis world, with
+cups already standing in bins (``prefill``: the label a cup in a bin must keep) and,
+for one frame of every scene, the arm posed over the table (the runner looks mid-motion
+when recovery is on). Distractors, the table and the arm are background. Images are
+stored at the network's input size (the camera image shrunk by its scale).
+
+The network trains on random crops, class-weighted cross-entropy (objects are a few
+per cent of the pixels), Adam with a cosine schedule; weights go to
+``<out>/detector.pt`` beside ``detector.json``, outside git like the policy's.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+THESIS_SHARE = 0.2  # of the scenes: the thesis world, exactly as evaluated
+PREFILL = 0.5  # a bin starts with 1-3 cups in it half the time
+
+
+@dataclass(frozen=True)
+class DetectorRecipe:
+    scenes: int = 1000  # training scenes; two frames each (arm at home, arm over the table)
+    first_seed: int = 100_000  # training-split seeds, far from the recorder's
+    steps: int = 3000
+    batch_size: int = 16
+    crop: int = 64  # crop side at the network's input size
+    lr: float = 3e-3
+    width: int = 16
+    scale: int = 2
+    image_height: int = 240
+    image_width: int = 320
+    workers: int = 1
+    seed: int = 0
+
+
+def _scene_frames(job) -> tuple[np.ndarray, np.ndarray]:
+    """Two frames of one training scene at the network's input size: (2, h, w, 3) uint8
+    images and (2, h, w) uint8 class maps."""
+    import cv2
+
+    from lcil.perception.learned import class_map
+    from lcil.scene.sampler import SceneConfig, sample_scene
+    from lcil.scene.world import WorldConfig
+    from lcil.sim.table_top import CameraConfig, TableTop
+
+    seed, recipe = job
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
+    world = WorldConfig() if rng.random() < THESIS_SHARE else WorldConfig.preset("varied")
+    scene = sample_scene(seed, SceneConfig(prefill=PREFILL, world=world), split="train")
+    sim = TableTop(scene, CameraConfig(recipe.image_height, recipe.image_width))
+    try:
+        ids = {i: o.class_id for i, o in enumerate(scene.objects)}
+        images, labels = [], []
+        for pose in range(2):
+            if pose:  # the hand over a random point of the table, 8-35 cm up
+                _pose_arm(sim, rng)
+            image, seg = sim.render(), sim.segmentation()
+            s = recipe.scale
+            images.append(cv2.resize(image, (image.shape[1] // s, image.shape[0] // s), interpolation=cv2.INTER_AREA))
+            labels.append(class_map(seg, ids)[s // 2 :: s, s // 2 :: s].astype(np.uint8))
+        return np.stack(images), np.stack(labels)
+    finally:
+        sim.close()
+
+
+def _pose_arm(sim, rng) -> None:
+    """Put the hand over a random table point (a few tries: not every yaw is reachable)."""
+    import mujoco
+
+    from lcil.scene.robot import NATURAL_YAW_OFFSET
+    from lcil.sim.ik import IKError, gripper_down
+
+    for _ in range(8):
+        tcp = np.array([rng.uniform(0.3, 0.68), rng.uniform(-0.3, 0.3), rng.uniform(0.08, 0.35)])
+        try:
+            q = sim.ik.solve(tcp, gripper_down(NATURAL_YAW_OFFSET + float(rng.uniform(-1.2, 1.2))), sim.home_q)
+        except IKError:
+            continue
+        sim.data.qpos[sim._arm_qpos] = q
+        mujoco.mj_forward(sim.model, sim.data)
+        return
+
+
+def make_data(recipe: DetectorRecipe, progress: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Render the training set: (N, h, w, 3) uint8 images and (N, h, w) uint8 class maps."""
+    from tqdm import tqdm
+
+    jobs = [(recipe.first_seed + k, recipe) for k in range(recipe.scenes)]
+    bar = tqdm(total=len(jobs), unit="scene", desc="rendering", disable=not progress)
+    out = []
+    if recipe.workers <= 1:
+        for job in jobs:
+            out.append(_scene_frames(job))
+            bar.update()
+    else:
+        from lcil.parallel.processes import imap_unordered
+
+        for result in imap_unordered(_scene_frames, jobs, recipe.workers, chunksize=8):
+            out.append(result)
+            bar.update()
+    bar.close()
+    return np.concatenate([i for i, _ in out]), np.concatenate([lab for _, lab in out])
+
+
+def class_weights(labels: np.ndarray, classes: int) -> np.ndarray:
+    """Inverse square-root frequency, background 1 (every class present at least once counts)."""
+    counts = np.bincount(labels.ravel(), minlength=classes).astype(np.float64)
+    weights = np.where(counts > 0, np.sqrt(counts[0] / np.maximum(counts, 1)), 1.0)
+    return (weights / weights[0]).astype(np.float32)
+
+
+def _crops(images, labels, size: int, batch: int, rng):
+    n, h, w = labels.shape
+    idx = rng.integers(n, size=batch)
+    ys, xs = rng.integers(0, h - size + 1, size=batch), rng.integers(0, w - size + 1, size=batch)
+    img = np.stack([images[i, y : y + size, x : x + size] for i, y, x in zip(idx, ys, xs)])
+    lab = np.stack([labels[i, y : y + size, x : x + size] for i, y, x in zip(idx, ys, xs)])
+    return img, lab
+
+
+def fit(images: np.ndarray, labels: np.ndarray, recipe: DetectorRecipe, log=print):
+    """Train a PixelNet on the rendered set; returns the model and its per-step losses."""
+    import torch
+
+    from lcil.perception.learned import CLASSES, NetConfig, PixelNet, to_input
+
+    torch.manual_seed(recipe.seed)
+    rng = np.random.default_rng(recipe.seed)
+    model = PixelNet(NetConfig(recipe.width, recipe.scale)).train()
+    opt = torch.optim.Adam(model.parameters(), lr=recipe.lr)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=recipe.lr, total_steps=recipe.steps, pct_start=0.1)
+    loss_fn = torch.nn.CrossEntropyLoss(weight=torch.from_numpy(class_weights(labels, CLASSES)))
+    losses, started = [], time.time()
+    for step in range(recipe.steps):
+        img, lab = _crops(images, labels, min(recipe.crop, labels.shape[1], labels.shape[2]), recipe.batch_size, rng)
+        if rng.random() < 0.5:  # the view mirrored: layouts have no handedness
+            img, lab = img[:, :, ::-1], lab[:, :, ::-1]
+        x = to_input(img, 1)  # already at the network's input size
+        loss = loss_fn(model(x), torch.from_numpy(np.ascontiguousarray(lab)).long())
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        losses.append(float(loss.detach()))
+        if log and (step + 1) % max(1, recipe.steps // 10) == 0:
+            log(f"step {step + 1}/{recipe.steps}: loss {np.mean(losses[-50:]):.4f} ({time.time() - started:.0f} s)")
+    return model.eval(), losses
+
+
+def train_detector(recipe: DetectorRecipe, out: Path, progress: bool = True) -> Path:
+    """Render, train and save; returns the folder holding the detector."""
+    import torch
+
+    from lcil.perception.learned import CONFIG_FILE, WEIGHTS_FILE, NetConfig
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(max(1, os.cpu_count() or 1))
+    t0 = time.time()
+    images, labels = make_data(recipe, progress)
+    t1 = time.time()
+    model, losses = fit(images, labels, recipe, log=print if progress else None)
+    t2 = time.time()
+    torch.save(model.state_dict(), out / WEIGHTS_FILE)
+    meta = {**NetConfig(recipe.width, recipe.scale).to_dict(), "recipe": asdict(recipe), "images": int(len(images)),
+            "render_seconds": round(t1 - t0, 1), "train_seconds": round(t2 - t1, 1),
+            "final_loss": round(float(np.mean(losses[-50:])), 5)}
+    (out / CONFIG_FILE).write_text(json.dumps(meta, indent=2))
+    return out

@@ -1,0 +1,65 @@
+"""``lcil eval --world`` and ``lcil bench worlds``: the same scenes in another world, scored
+with the same keys, one table and one plot for the sweep."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from lcil.evaluation.scenes import command_for, scene_plan
+from lcil.scene.world import WorldConfig
+
+LCIL = str(Path(sys.executable).with_name("lcil"))
+
+
+def test_an_evaluation_scene_keeps_its_layout_and_command_in_every_world():
+    for seed, kind in scene_plan(6, 40):
+        plain_scene, plain_command = command_for(seed, kind)
+        for axis in ("lighting", "clutter", "all"):
+            scene, command = command_for(seed, kind, WorldConfig.preset("varied", axis))
+            assert scene.objects == plain_scene.objects and command == plain_command
+            assert scene.world is not None and scene.world.axes
+
+
+def test_the_world_sweep_runs_each_row_and_writes_one_table_and_plot(tmp_path):
+    out = tmp_path / "worlds"
+    proc = subprocess.run(
+        [LCIL, "bench", "worlds", "--runners", "expert", "--worlds", "thesis,camera", "--scenes", "2", "--seed", "7",
+         "--workers", "1", "--quiet", "--out", str(out)],
+        capture_output=True, text=True, timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    thesis = json.loads((out / "thesis" / "expert" / "metrics.json").read_text())
+    camera = json.loads((out / "camera" / "expert" / "metrics.json").read_text())
+    assert thesis["world"] == "thesis" and camera["world"] == "varied/camera"
+    for m in (thesis, camera):  # the keys every evaluation keeps
+        for group in ("sorting", "kitting", "overall"):
+            assert {"detection", "attention", "pick", "place", "place_strict", "task_completion"} <= set(m[group])
+    assert thesis["overall"]["counts"]["commands"] == camera["overall"]["counts"]["commands"] == 2
+    table = (out / "table.md").read_text()
+    assert "| thesis |" in table and "| varied, axis camera |" in table and "| varied, axis lighting |" not in table
+    assert (out / "completion_by_world.png").stat().st_size > 1000
+    # a finished cell is kept: the second run evaluates nothing
+    again = subprocess.run(
+        [LCIL, "bench", "worlds", "--runners", "expert", "--worlds", "thesis,camera", "--scenes", "2", "--seed", "7",
+         "--workers", "1", "--quiet", "--out", str(out)],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert again.returncode == 0 and "thesis / expert" not in again.stderr
+
+
+def test_the_world_sweep_refuses_an_unknown_row_before_any_work(tmp_path):
+    proc = subprocess.run([LCIL, "bench", "worlds", "--runners", "expert", "--worlds", "thesis,fog", "--out", str(tmp_path / "w")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "unknown world row 'fog'" in proc.stderr and not (tmp_path / "w").exists()
+
+
+def test_lcil_eval_scores_the_world_it_is_given(tmp_path):
+    out = tmp_path / "e"
+    proc = subprocess.run([LCIL, "eval", "--expert", "--scenes", "2", "--seed", "11", "--workers", "1", "--videos", "0",
+                           "--quiet", "--world", "varied", "--axis", "lighting", "--out", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["world"] == "varied/lighting" and metrics["detector"] == "hue"
+    assert metrics["overall"]["counts"]["commands"] == 2

@@ -1,0 +1,148 @@
+"""The world presets as plain data: what each axis draws, what stays put, what is held out."""
+
+import json
+import math
+
+import pytest
+
+from lcil.scene import world as W
+from lcil.scene.objects import CUP_RADIUS, WORKSPACE_X, WORKSPACE_Y, SceneError, SceneSpec
+from lcil.scene.sampler import SceneConfig, point_to_bin_distance, sample_scene
+from lcil.scene.world import AXES, WorldConfig, in_world
+
+
+def varied(axis=None) -> SceneConfig:
+    return SceneConfig(world=WorldConfig.preset("varied", axis))
+
+
+def test_the_thesis_world_adds_nothing_to_a_scene():
+    scene = sample_scene(7)
+    assert scene.world is None and "world" not in scene.to_dict()  # the scene JSON as before
+    assert WorldConfig.preset("thesis") == WorldConfig() and WorldConfig().label == "thesis"
+
+
+@pytest.mark.parametrize("axis", [*AXES, "all"])
+@pytest.mark.parametrize("split", ["train", "eval"])
+def test_an_axis_changes_the_look_but_not_the_layout(axis, split):
+    for seed in range(5):
+        plain, dressed = sample_scene(seed, split=split), sample_scene(seed, varied(axis), split)
+        assert dressed.objects == plain.objects  # same objects, poses, so the same command
+        assert dressed.world == sample_scene(seed, varied(axis), split).world  # a function of the seed
+        on = AXES if axis == "all" else (axis,)
+        assert dressed.world.axes == on
+        for name in AXES:
+            value = getattr(dressed.world, name)
+            assert (bool(value) if name == "clutter" else value is not None) == (name in on), name
+        assert len(dressed.world.shades) == len(dressed.objects)  # every axis jitters the shades
+
+
+def test_each_axis_draws_the_same_values_whichever_other_axes_are_on():
+    for seed in range(5):
+        alone = {a: sample_scene(seed, varied(a), "eval").world for a in AXES}
+        both = sample_scene(seed, varied(), "eval").world
+        assert both.lighting == alone["lighting"].lighting
+        assert both.table == alone["table"].table
+        assert both.camera == alone["camera"].camera
+        assert both.clutter == alone["clutter"].clutter
+        assert both.shades == alone["lighting"].shades
+
+
+def _inside(value, lo_hi):
+    return lo_hi[0] <= value <= lo_hi[1]
+
+
+def test_training_scenes_never_draw_a_held_out_value_and_evaluation_scenes_do():
+    train = [sample_scene(s, varied(), "train").world for s in range(150)]
+    assert all(w.unseen == () for w in train)
+    for w in train:
+        light, table = w.lighting, w.table
+        assert _inside(light.elevation_deg, W.ELEVATION_DEG[0]) and _inside(light.kelvin, W.KELVIN[0])
+        assert _inside(light.intensity, W.INTENSITY[0])
+        assert table.texture in W.TABLE_TEXTURES[0]
+        for name, bound in W.CAMERA_BOUNDS.items():
+            assert abs(getattr(w.camera, name)) <= bound / 2 + 1e-12
+        for d in w.clutter:
+            assert d.shape in W.CLUTTER_SHAPES[0] and d.colour not in W.HELD_OUT_COLOURS
+    evaluation = [sample_scene(s, varied(), "eval").world for s in range(150)]
+    unseen = {name for w in evaluation for name in w.unseen}
+    for name in ("lighting.kelvin", "lighting.elevation", "table.texture", "table.colour", "camera.dx",
+                 "clutter.shape", "clutter.colour"):
+        assert name in unseen, name
+    assert {w.table.texture for w in evaluation} & set(W.TABLE_TEXTURES[1])
+    assert any(W.KELVIN[1][0] <= w.lighting.kelvin < W.KELVIN[1][1] for w in evaluation)
+    assert any(d.shape in W.CLUTTER_SHAPES[1] for w in evaluation for d in w.clutter)
+    # each recorded "unseen" name is true of its value
+    for w in evaluation:
+        if "lighting.kelvin" in w.unseen:
+            assert _inside(w.lighting.kelvin, W.KELVIN[1])
+        if "table.texture" in w.unseen:
+            assert w.table.texture in W.TABLE_TEXTURES[1]
+
+
+def test_distractors_leave_the_gripper_room_around_every_cup_and_bin():
+    counts = []
+    for seed in range(120):
+        scene = sample_scene(seed, varied("clutter"), "eval")
+        clutter = scene.world.clutter
+        counts.append(len(clutter))
+        for d in clutter:
+            r = d.reach
+            assert WORKSPACE_X[0] + r <= d.x <= WORKSPACE_X[1] - r and WORKSPACE_Y[0] + r <= d.y <= WORKSPACE_Y[1] - r
+            for o in scene.objects:
+                if o.type == "cup":
+                    assert math.hypot(d.x - o.x, d.y - o.y) >= r + CUP_RADIUS + W.CLUTTER_CUP_GAP
+                else:
+                    assert point_to_bin_distance(d.x, d.y, o) >= r + W.CLUTTER_BIN_GAP
+            for e in clutter:
+                if e is not d:
+                    assert math.hypot(d.x - e.x, d.y - e.y) >= r + e.reach + W.CLUTTER_GAP - 1e-12
+    # a table full of bins may have no room left (1 of the 600 evaluation scenes)
+    assert counts.count(0) <= 1 and max(counts) == W.CLUTTER_COUNT[1] and min(counts) >= 0
+
+
+def test_shades_stay_inside_their_colour_name():
+    import colorsys
+
+    from lcil.scene.objects import COLORS
+
+    for seed in range(60):
+        scene = sample_scene(seed, varied("table"), "eval")
+        for obj, rgb in zip(scene.objects, scene.world.shades):
+            h0 = colorsys.rgb_to_hsv(*COLORS[obj.color])[0]
+            h = colorsys.rgb_to_hsv(*rgb)[0]
+            assert min(abs(h - h0), 1 - abs(h - h0)) * 360 <= W.SHADE_HUE_DEG[1][1] + 1e-6
+
+
+def test_a_world_round_trips_through_the_scene_json():
+    scene = sample_scene(3, varied(), "eval")
+    again = SceneSpec.from_dict(json.loads(scene.to_json()))
+    assert again.world == scene.world and again.objects == scene.objects
+    assert in_world(sample_scene(3, split="eval"), WorldConfig.preset("varied")).world == scene.world
+
+
+def test_the_light_colour_follows_its_temperature():
+    warm, daylight, cool = W.kelvin_rgb(3000), W.kelvin_rgb(6600), W.kelvin_rgb(9000)
+    assert warm[0] == 1.0 and warm[2] < 0.6  # red-orange
+    assert min(daylight) > 0.95  # near white
+    assert cool[2] == 1.0 and cool[0] < 0.95  # blue-ish
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: WorldConfig.preset("shiny"), "unknown world 'shiny'; choose from thesis, varied"),
+        (lambda: WorldConfig.preset("varied", "weather"), "unknown world axis 'weather'"),
+        (lambda: WorldConfig.preset("thesis", "lighting"), "--axis lighting needs --world varied"),
+        (lambda: WorldConfig("thesis", ("table",)), "the thesis world has no axes to vary"),
+    ],
+)
+def test_a_bad_world_is_a_clear_error(make, message):
+    with pytest.raises(SceneError, match=message.replace("(", r"\(")):
+        make()
+
+
+def test_a_malformed_world_in_a_scene_file_is_a_clear_error():
+    scene = sample_scene(3, varied(), "eval").to_dict()
+    del scene["world"]["preset"]
+    with pytest.raises(SceneError, match="its world has a missing or invalid 'preset'"):
+        SceneSpec.from_dict(scene)
