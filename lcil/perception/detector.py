@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from lcil.scene.object_table import build_table
+from lcil.scene.object_table import SLOTS, build_table
 from lcil.scene.objects import BIN_OUTER_HALF, BIN_SLOT_OFFSET, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, Coloured
 
 # OpenCV hue (0-180) bands around the palette's rendered hues (measured: red 0,
@@ -56,7 +56,34 @@ def pixels_per_metre(calibration, at_height: float = 0.0) -> float:
     return calibration.focal / (calibration.position[2] - at_height)
 
 
-class ColorDetector:
+class CalibratedDetector:
+    """What every detector shares: the camera its images come from, and the object table."""
+
+    calibration = None  # lcil.sim.camera.Calibration; None: the arena's top camera at its nominal pose
+
+    def detect(self, image: np.ndarray) -> list[Detection]:
+        raise NotImplementedError
+
+    def _camera(self, height: int, width: int):
+        if self.calibration is None:
+            from lcil.sim.camera import top_camera
+
+            return top_camera(height, width)
+        if (self.calibration.height, self.calibration.width) != (height, width):
+            raise DetectorInputError(
+                f"image {height}x{width} does not match the camera's calibration "
+                f"{self.calibration.height}x{self.calibration.width}"
+            )
+        return self.calibration
+
+    def object_table(self, image: np.ndarray) -> tuple[np.ndarray, list[Detection]]:
+        """The (6, 7) object table and the detections in slot order."""
+        detections = self.detect(image)[:SLOTS]
+        table, order = build_table([d.class_id for d in detections], [d.bbox for d in detections], [d.point for d in detections])
+        return table, [detections[i] for i in order]
+
+
+class ColorDetector(CalibratedDetector):
     """Detect the scene's objects in (H, W, 3) uint8 RGB frames."""
 
     def __init__(self, colors: tuple[str, ...] = COLOR_NAMES, calibration=None):
@@ -119,18 +146,6 @@ class ColorDetector:
             found_bins.append(Detection(b.type, b.color, b.bbox, b.pixels, point))
         return found_bins + free
 
-    def _camera(self, height: int, width: int):
-        if self.calibration is None:
-            from lcil.sim.camera import top_camera
-
-            return top_camera(height, width)
-        if (self.calibration.height, self.calibration.width) != (height, width):
-            raise DetectorInputError(
-                f"image {height}x{width} does not match the camera's calibration "
-                f"{self.calibration.height}x{self.calibration.width}"
-            )
-        return self.calibration
-
     @staticmethod
     def _next_free_slot(hull, labels, hsv, color_index, camera) -> tuple[float, float]:
         """The free slot nearest the robot's base, as the expert chooses it.
@@ -141,37 +156,43 @@ class ColorDetector:
         colour, its rim and the shade inside it (brightness alone cannot tell: bright
         colours clip at full value for floor and cup alike).
         """
-        h, w = camera.height, camera.width
-        floor, axes = bin_floor(hull, camera)  # the bin's middle: never under a cup
-        ppm = pixels_per_metre(camera)
-        offset = BIN_SLOT_OFFSET * ppm
-        slots = [floor + offset * (a * axes[0] + b * axes[1]) for a in (1, -1) for b in (1, -1)]
-        base = camera.project(np.zeros((1, 3)))[0]  # the robot's base, below the image
-        radius = max(1, int(round(0.6 * CUP_RADIUS * ppm)))
-
-        def disc(p):  # p continuous: the pixel holding it is its floor
-            r, c = int(math.floor(p[1])), int(math.floor(p[0]))
-            r0, r1, c0, c1 = max(r - radius, 0), min(r + radius + 1, h), max(c - radius, 0), min(c + radius + 1, w)
-            return labels[r0:r1, c0:c1], hsv[r0:r1, c0:c1, 2].astype(np.float32)
-
+        floor, slots, radius = slot_centres(hull, camera)
         r, c = int(math.floor(floor[1])), int(math.floor(floor[0]))
         floor_value = float(np.median(hsv[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2, 2]))
         free = []
         for p in slots:
-            lab, val = disc(p)
-            if lab.size == 0:
-                continue
+            lab, val = disc(labels, p, radius), disc(hsv[..., 2], p, radius).astype(np.float32)
             differs = (lab != color_index) | (np.abs(val - floor_value) > 0.03 * floor_value)
-            if differs.mean() < 0.1:
-                free.append((float(np.linalg.norm(p - base)), tuple(p)))
-        chosen = min(free)[1] if free else tuple(floor)
-        return chosen[0] / w, chosen[1] / h
+            free.append(lab.size > 0 and differs.mean() < 0.1)
+        return nearest_free(floor, slots, free, camera)
 
-    def object_table(self, image: np.ndarray) -> tuple[np.ndarray, list[Detection]]:
-        """The (6, 7) object table and the detections in slot order."""
-        detections = self.detect(image)[:6]
-        table, order = build_table([d.class_id for d in detections], [d.bbox for d in detections], [d.point for d in detections])
-        return table, [detections[i] for i in order]
+
+def slot_centres(hull: np.ndarray, camera) -> tuple[np.ndarray, list[np.ndarray], int]:
+    """A bin's floor centre, its four slot centres (pixels, continuous; around the floor
+    centre along the bin's sides, :func:`bin_floor`) and the radius in pixels of the disc
+    around a slot's centre that a cup standing there would cover most of."""
+    floor, axes = bin_floor(hull, camera)  # the bin's middle: never under a cup
+    ppm = pixels_per_metre(camera)
+    offset = BIN_SLOT_OFFSET * ppm
+    slots = [floor + offset * (a * axes[0] + b * axes[1]) for a in (1, -1) for b in (1, -1)]
+    return floor, slots, max(1, int(round(0.6 * CUP_RADIUS * ppm)))
+
+
+def disc(array: np.ndarray, p: np.ndarray, radius: int) -> np.ndarray:
+    """The square window of ``array`` within ``radius`` pixels of the pixel holding the
+    continuous point ``p`` (clipped at the image's edges)."""
+    h, w = array.shape[:2]
+    r, c = int(math.floor(p[1])), int(math.floor(p[0]))
+    return array[max(r - radius, 0) : min(r + radius + 1, h), max(c - radius, 0) : min(c + radius + 1, w)]
+
+
+def nearest_free(floor: np.ndarray, slots: list[np.ndarray], free: list[bool], camera) -> tuple[float, float]:
+    """The free slot nearest the robot's base, as the expert chooses it (the bin's centre
+    when none is free), in normalised image coordinates."""
+    base = camera.project(np.zeros((1, 3)))[0]  # the robot's base, below the image
+    candidates = [(float(np.linalg.norm(p - base)), tuple(p)) for p, ok in zip(slots, free) if ok]
+    chosen = min(candidates)[1] if candidates else tuple(floor)
+    return chosen[0] / camera.width, chosen[1] / camera.height
 
 
 def bin_floor(hull: np.ndarray, camera) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:

@@ -26,9 +26,17 @@ import numpy as np
 import torch
 from torch import nn
 
-from lcil.perception.detector import Detection, DetectorInputError, _check_image, bin_floor, pixels_per_metre
-from lcil.scene.object_table import SLOTS, build_table
-from lcil.scene.objects import BIN_OUTER_HALF, BIN_SLOT_OFFSET, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, OBJECT_TYPES, decode_class
+from lcil.perception.detector import (
+    CalibratedDetector,
+    Detection,
+    DetectorInputError,
+    _check_image,
+    disc,
+    nearest_free,
+    pixels_per_metre,
+    slot_centres,
+)
+from lcil.scene.objects import BIN_OUTER_HALF, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, OBJECT_TYPES, decode_class
 
 CLASSES = 1 + len(OBJECT_TYPES) * len(COLOR_NAMES)  # 0: background; else the object table's class id
 WEIGHTS_FILE = "detector.pt"
@@ -96,7 +104,7 @@ def class_map(segmentation: np.ndarray, class_ids: dict[int, int]) -> np.ndarray
     return out
 
 
-class LearnedDetector:
+class LearnedDetector(CalibratedDetector):
     """Detect cups and bins with a trained :class:`PixelNet` (same interface as
     :class:`lcil.perception.detector.ColorDetector`)."""
 
@@ -170,35 +178,9 @@ class LearnedDetector:
     def _next_free_slot(hull, labels, bin_class: int, camera) -> tuple[float, float]:
         """The free slot nearest the robot's base: around a free slot's centre the floor
         is labelled as the bin; a cup there (of any colour) is labelled a cup."""
-        h, w = camera.height, camera.width
-        floor, axes = bin_floor(hull, camera)
-        ppm = pixels_per_metre(camera)
-        offset = BIN_SLOT_OFFSET * ppm
-        base = camera.project(np.zeros((1, 3)))[0]
-        radius = max(1, int(round(0.6 * CUP_RADIUS * ppm)))
+        floor, slots, radius = slot_centres(hull, camera)
         free = []
-        for a in (1, -1):
-            for b in (1, -1):
-                p = floor + offset * (a * axes[0] + b * axes[1])
-                r, c = int(math.floor(p[1])), int(math.floor(p[0]))
-                patch = labels[max(r - radius, 0) : min(r + radius + 1, h), max(c - radius, 0) : min(c + radius + 1, w)]
-                if patch.size and (patch != bin_class).mean() < 0.1:
-                    free.append((float(np.linalg.norm(p - base)), tuple(p)))
-        chosen = min(free)[1] if free else tuple(floor)
-        return chosen[0] / w, chosen[1] / h
-
-    def _camera(self, height: int, width: int):
-        if self.calibration is None:
-            from lcil.sim.camera import top_camera
-
-            return top_camera(height, width)
-        if (self.calibration.height, self.calibration.width) != (height, width):
-            raise DetectorInputError(
-                f"image {height}x{width} does not match the camera's calibration {self.calibration.height}x{self.calibration.width}"
-            )
-        return self.calibration
-
-    def object_table(self, image: np.ndarray) -> tuple[np.ndarray, list[Detection]]:
-        detections = self.detect(image)[:SLOTS]
-        table, order = build_table([d.class_id for d in detections], [d.bbox for d in detections], [d.point for d in detections])
-        return table, [detections[i] for i in order]
+        for p in slots:
+            patch = disc(labels, p, radius)
+            free.append(patch.size > 0 and (patch != bin_class).mean() < 0.1)
+        return nearest_free(floor, slots, free, camera)
