@@ -31,6 +31,9 @@ class LcilEnv(EnvConfig):
     labels: str = "varied"  # instruction wording, as the recorder's --labels
     visual: str = "low"  # the Panda's visual model in the camera, as the recorder's --visual
     perturb: str | None = None  # a perturbation of lcil.sim.perturb, as lcil eval --perturb
+    world: str = "thesis"  # how scenes look, as lcil eval --world: thesis or varied
+    axis: str | None = None  # with world varied, only this axis (lighting, table, camera, clutter; None: all)
+    detector: str = "hue"  # with object_table detector: hue, or the folder of a detector from lcil train-detector
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(8,)),
@@ -52,6 +55,9 @@ class LcilEnv(EnvConfig):
             raise ValueError(f"`obs_type` must be 'pixels_agent_pos' or 'agent_pos'. Got {self.obs_type!r}.")
         if self.object_table not in ("detector", "ground_truth"):
             raise ValueError(f"`object_table` must be 'detector' or 'ground_truth'. Got {self.object_table!r}.")
+        from lcil.scene.world import WorldConfig
+
+        WorldConfig.preset(self.world, self.axis)  # an unknown world or axis fails here, naming it
         if self.obs_type == "pixels_agent_pos":
             self.features["pixels/top"] = PolicyFeature(
                 type=FeatureType.VISUAL, shape=(self.observation_height, self.observation_width, 3)
@@ -72,5 +78,8 @@ class LcilEnv(EnvConfig):
             "labels": self.labels,
             "visual": self.visual,
             "perturb": self.perturb,
+            "world": self.world,
+            "axis": self.axis,
+            "detector": self.detector,
             "max_episode_steps": self.episode_length,
         }

@@ -10,10 +10,15 @@ or runs out of steps.
 ``perturb`` (one of :data:`lcil.sim.perturb.PERTURBATIONS`) perturbs every episode
 in the simulator, as ``lcil eval --perturb`` does a command: ``displace`` and ``add``
 in picks, ``slip``, ``bin`` and ``add`` in places, ``noise`` in both; ``info``
-carries the events (``perturbations``).
+carries the events (``perturbations``). ``world`` / ``axis`` make the scenes look as
+``lcil eval --world`` does (the layouts and commands stay the seed's), and
+``detector`` picks the detector that reads them (the hue one, or a trained one's
+folder).
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -22,6 +27,8 @@ from gymnasium import spaces
 from lcil.demos.rollout import LABELERS, DemoSettings, perform, plan_scene
 from lcil.perception.scoring import match_detection
 from lcil.scene.object_table import SLOT_FEATURES, SLOTS, slot_mask
+from lcil.scene.sampler import SceneConfig
+from lcil.scene.world import WorldConfig
 from lcil.sim import checks
 from lcil.scene.robot import JOINT_LOWER, JOINT_UPPER, MAX_OPENING
 from lcil.sim.table_top import CameraConfig, TableTop
@@ -42,6 +49,9 @@ class SubTaskEnv(gym.Env):
         visual: str = "low",
         render_mode: str = "rgb_array",
         perturb: str | None = None,
+        world: str = "thesis",
+        axis: str | None = None,
+        detector: str = "hue",
     ):
         if subtask not in ("pick", "place"):
             raise ValueError(f"subtask must be 'pick' or 'place'; got {subtask!r}")
@@ -59,7 +69,16 @@ class SubTaskEnv(gym.Env):
         self.obs_type = obs_type
         self.object_table_source = object_table
         self.render_mode = render_mode
-        self.settings = DemoSettings(camera=CameraConfig(image_height, image_width), split=split, labels=labels, visual=visual)
+        if detector != "hue":
+            from lcil.perception.learned import CONFIG_FILE, WEIGHTS_FILE
+
+            if not (Path(detector) / WEIGHTS_FILE).is_file() or not (Path(detector) / CONFIG_FILE).is_file():
+                raise FileNotFoundError(f"detector {detector!r}: neither 'hue' nor a folder holding a trained detector "
+                                        f"({WEIGHTS_FILE} and {CONFIG_FILE}; lcil train-detector makes one)")
+        self.detector = detector
+        scene = SceneConfig(world=WorldConfig.preset(world, axis))  # an unknown world or axis: SceneError naming it
+        self.settings = DemoSettings(scene=scene, camera=CameraConfig(image_height, image_width), split=split,
+                                     labels=labels, visual=visual)
         self.labeler = LABELERS[labels]
         obs = {
             "agent_pos": spaces.Box(-np.inf, np.inf, (8,), np.float32),
@@ -126,9 +145,9 @@ class SubTaskEnv(gym.Env):
         truth, truth_objects = self.sim.object_table()
         table, slot_objects = truth, list(truth_objects)
         if self.object_table_source == "detector":
-            from lcil.perception.detector import ColorDetector
+            from lcil.perception.select import scene_detector
 
-            detector = ColorDetector(calibration=self.sim.calibration())  # this scene's camera: a world may move it
+            detector = scene_detector(self.detector, self.sim.calibration())  # this scene's camera: a world may move it
             table, detections = detector.object_table(self.sim.render())
             slot_objects = [match_detection(d, truth, truth_objects) for d in detections]
         return table.reshape(-1).astype(np.float32), slot_objects

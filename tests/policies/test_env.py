@@ -120,3 +120,30 @@ def test_the_env_perturbs_its_sub_task_in_the_simulator_and_reports_the_events()
         assert "'slip' acts during a place" in str(exc)
     else:
         raise AssertionError("a slip in a pick env must be refused")
+
+
+def test_the_env_builds_varied_worlds_and_names_a_bad_world_axis_or_detector(tmp_path):
+    import pytest
+
+    from lcil.scene.objects import SceneError
+
+    _, thesis = _env("LcilPick-v0")
+    thesis.reset(seed=[3])
+    _, vec = _env("LcilPick-v0", world="varied", axis="clutter", object_table="ground_truth")
+    obs, _ = vec.reset(seed=[3])
+    env = vec.envs[0].unwrapped
+    assert env.sim.scene.world.clutter and env.sim._distractors  # distractors on the table
+    assert env.sim.scene.objects == thesis.envs[0].unwrapped.sim.scene.objects  # the seed's layout, another look
+    for action in _expert_actions(vec):
+        obs, reward, terminated, truncated, info = vec.step(action[None])
+        if terminated[0]:
+            break
+    assert (info["final_info"] if "final_info" in info else info)["is_success"][0]
+    vec.close()
+    thesis.close()
+    with pytest.raises(SceneError, match="unknown world axis 'fog'"):
+        _env("LcilPick-v0", world="varied", axis="fog")
+    with pytest.raises(SceneError, match="needs --world varied"):
+        _env("LcilPick-v0", axis="lighting")
+    with pytest.raises(FileNotFoundError, match="neither 'hue' nor a folder holding a trained detector"):
+        _env("LcilPick-v0", detector=str(tmp_path))
