@@ -47,7 +47,8 @@ def record_block(
     from recorders.lerobot_sink import LeRobotSink
 
     shard_root, log_dir = Path(shard_root), Path(log_dir)
-    sink = LeRobotSink(shard_root, "lcil/shard", settings.fps, settings.camera.height, settings.camera.width, vcodec, form)
+    sink = LeRobotSink(shard_root, "lcil/shard", settings.fps, settings.camera.height, settings.camera.width, vcodec, form,
+                       settings.cameras)
     for plan in block:
         record = record_command(plan.seed, settings, max_subtasks=plan.cap)
         write_log(

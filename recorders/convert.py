@@ -23,6 +23,10 @@ def _image_size(record, settings: dict) -> tuple[int, int]:
     return int(cam.get("height", 240)), int(cam.get("width", 320))
 
 
+def _views(settings: dict) -> tuple[str, ...]:
+    return tuple(settings.get("cameras") or ())  # logs before the extra views have none
+
+
 def convert_logs(
     paths: list[Path], shard_root: Path, vcodec: str | None = None, repo_id: str = "lcil/shard", form: str = "subtask"
 ) -> int:
@@ -42,16 +46,20 @@ def convert_logs(
         raise RecordError(f"more than one log for scene seed(s) {sorted({s for s in seeds if seeds.count(s) > 1})}")
     _, first, first_settings = records[0]
     size = _image_size(first, first_settings)
+    views = _views(first_settings)
     for seed, record, settings in records:
         if record.fps != first.fps or _image_size(record, settings) != size:
             raise RecordError(
                 f"log of scene {seed} was recorded at {record.fps} fps, {_image_size(record, settings)} pixels; "
                 f"scene {first.seed} at {first.fps} fps, {size}: one dataset holds one setting"
             )
+        if _views(settings) != views:
+            raise RecordError(f"log of scene {seed} has the camera views {list(_views(settings)) or 'none'} beside the top one; "
+                              f"scene {first.seed} {list(views) or 'none'}: one dataset holds one set of cameras")
     if shard_root.exists():
         shutil.rmtree(shard_root)
     shard_root.parent.mkdir(parents=True, exist_ok=True)
-    sink = LeRobotSink(shard_root, repo_id, first.fps, size[0], size[1], vcodec, form)
+    sink = LeRobotSink(shard_root, repo_id, first.fps, size[0], size[1], vcodec, form, views)
     for _, record, _ in records:
         sink.add(record)
     sink.finalize()

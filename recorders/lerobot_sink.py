@@ -36,6 +36,12 @@ os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1: errors only, not its banner pe
 
 IMAGE_KEY = "observation.images.top"
 
+
+def view_key(view: str) -> str:
+    """The video feature of an extra camera (``lcil record --cameras``)."""
+    return f"observation.images.{view}"
+
+
 SUBTASK_FORM, COMMAND_FORM = "subtask", "command"
 EPISODE_FORMS = (SUBTASK_FORM, COMMAND_FORM)
 DEFAULT_EPISODE_FORM = SUBTASK_FORM
@@ -52,6 +58,12 @@ FEATURE_DOCS = {
         "for the next control step (10 Hz; the simulator ramps the targets across its 2 ms steps)."
     ),
     IMAGE_KEY: "Top-down RGB camera over the table (image up = away from the robot).",
+    "observation.images.wrist": (
+        "RGB camera on the Panda hand, 7 cm off its axis, looking along the fingers (recorded with --cameras wrist)."
+    ),
+    "observation.images.front": (
+        "RGB camera beyond the table's far edge looking back at the robot (recorded with --cameras front)."
+    ),
     "observation.environment_state": (
         "Object table F: 6 zero-padded slots of [class, x1, y1, x2, y2, px, py], boxes and points normalised "
         "to the image (x right, y down); (px, py) is the action point: a cup's centre, a bin's next free slot. Class = 1 + 6 * type + colour, type 0 cup / 1 bin, colours red, orange, "
@@ -97,9 +109,10 @@ ACTION_INFO = _robot_values(
 )
 
 
-def dataset_features(height: int, width: int, form: str = DEFAULT_EPISODE_FORM) -> dict[str, dict]:
-    """LeRobot feature spec for images of ``height`` x ``width`` and episodes of ``form``
-    (the language columns are added after recording, by :mod:`recorders.annotations`)."""
+def dataset_features(height: int, width: int, form: str = DEFAULT_EPISODE_FORM, views: tuple[str, ...] = ()) -> dict[str, dict]:
+    """LeRobot feature spec for images of ``height`` x ``width`` and episodes of ``form``,
+    with a video feature per extra camera of ``views`` (the language columns are added
+    after recording, by :mod:`recorders.annotations`)."""
     check_form(form)
     features = {
         "observation.state": {"dtype": "float32", "shape": (8,), "names": STATE_NAMES, "info": STATE_INFO},
@@ -121,16 +134,18 @@ def dataset_features(height: int, width: int, form: str = DEFAULT_EPISODE_FORM) 
         "lcil.command": {"dtype": "string", "shape": (1,), "names": None},
         "lcil.canonical_task": {"dtype": "string", "shape": (1,), "names": None},
     }
+    for view in views:
+        features[view_key(view)] = dict(features[IMAGE_KEY])
     if form == COMMAND_FORM:
         features[SUBTASK_TEXT] = {"dtype": "string", "shape": (1,), "names": None}
         features[SUBTASK_START] = {"dtype": "float32", "shape": (1,), "names": None}
     return features
 
 
-def recorded_features(height: int, width: int, form: str) -> dict[str, dict]:
+def recorded_features(height: int, width: int, form: str, views: tuple[str, ...] = ()) -> dict[str, dict]:
     """The features a finished dataset of ``form`` declares (command episodes: with LeRobot's
     two language columns)."""
-    features = dataset_features(height, width, form)
+    features = dataset_features(height, width, form, views)
     if form == COMMAND_FORM:
         from lerobot.datasets.language import language_feature_info
 
@@ -169,7 +184,7 @@ def episode_frames(episode: EpisodeRecord, record: CommandRecord):
     step = np.float32(episode.phase_step())
     table = episode.object_table.reshape(-1).astype(np.float32)
     for t in range(episode.length):
-        yield {
+        frame = {
             "observation.state": episode.states[t],
             "action": episode.actions[t],
             IMAGE_KEY: episode.images[t],
@@ -186,6 +201,9 @@ def episode_frames(episode: EpisodeRecord, record: CommandRecord):
             "lcil.canonical_task": episode.canonical_task,
             "task": episode.task,
         }
+        for view, frames in episode.views.items():
+            frame[view_key(view)] = frames[t]
+        yield frame
 
 
 def command_frames(record: CommandRecord):
@@ -296,7 +314,7 @@ class LeRobotSink:
 
     def __init__(
         self, root: Path, repo_id: str, fps: int, height: int, width: int, vcodec: str | None = None,
-        form: str = DEFAULT_EPISODE_FORM,
+        form: str = DEFAULT_EPISODE_FORM, views: tuple[str, ...] = (),
     ):
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -306,7 +324,7 @@ class LeRobotSink:
         self.dataset = LeRobotDataset.create(
             repo_id=repo_id,
             fps=fps,
-            features=dataset_features(height, width, form),
+            features=dataset_features(height, width, form, tuple(views)),
             root=self.root,
             robot_type=ROBOT_TYPE,
             use_videos=True,
@@ -324,6 +342,7 @@ class LeRobotSink:
             video_files_size_in_mb=VIDEO_FILE_MB,
         )
         self.form = form
+        self.views = tuple(views)
         self.episodes = 0
         self._commands: dict[int, CommandRecord] = {}  # episode index -> its command (command form)
         self._worlds: list[dict | None] = []  # per episode: its scene's world (meta/world.json)
@@ -333,6 +352,10 @@ class LeRobotSink:
 
         Command form: the whole command as one episode, only where every sub-task
         succeeded (a command cut short is no demonstration of it)."""
+        for episode in record.successful():
+            if set(episode.views) != set(self.views):
+                raise ValueError(f"scene {record.seed} was recorded with the views {sorted(episode.views) or 'none'} "
+                                 f"beside the top camera; this dataset holds {sorted(self.views) or 'none'}")
         if self.form == COMMAND_FORM:
             return self._add_command(record)
         added = 0
@@ -383,4 +406,4 @@ def _without_pixels(record: CommandRecord) -> CommandRecord:
     """What the annotations need of a record, without holding its frames until the end."""
     from dataclasses import replace
 
-    return replace(record, episodes=[replace(e, images=e.images[:0]) for e in record.episodes])
+    return replace(record, episodes=[replace(e, images=e.images[:0], views={}) for e in record.episodes])

@@ -9,6 +9,7 @@ Topics (schema):
   /camera/top          foxglove.CompressedVideo  per frame: one H.264 access unit (default)
                        or foxglove.RawImage  per frame: rgb8 pixels (lossless, --log-images raw)
   /camera/top/objects  foxglove.ImageAnnotations  per frame: the object boxes of that frame
+  /camera/wrist, /camera/front  as /camera/top, for the extra views recorded (--cameras)
 
 An MCAP metadata record "lcil" repeats what outside tools look for (scene seed,
 command, fps, robot type, the world, the settings, lcil's version). Message times
@@ -118,9 +119,11 @@ def write_log(
     origin = time.time_ns() - frames * frame_ns if origin_ns is None else int(origin_ns)
     height, width = _image_size(record, settings or {})
     images = log_image_format(images, height, width)
-    units = iter(encode_h264(np.concatenate([ep.images for ep in record.episodes]), record.fps)) if (
-        images == "h264" and frames
-    ) else None
+    views = sorted({v for ep in record.episodes for v in ep.views})
+    units = {
+        view: iter(encode_h264(np.concatenate([ep.images if view == "top" else ep.views[view] for ep in record.episodes]), record.fps))
+        for view in ["top", *views]
+    } if images == "h264" and frames else None
     with open(tmp, "wb") as stream:
         w = _Writer(stream, encoding)
         ros2 = encoding == "ros2"
@@ -188,13 +191,16 @@ def write_log(
                     gripper = mcap_ros2.joint_state(t_ns, ep.actions[k][-1:], ["gripper_width"])
                     w.write("/gripper/command", "sensor_msgs.JointState", t_ns, gripper)
                     w.write("/camera/top/camera_info", "sensor_msgs.CameraInfo", t_ns, mcap_ros2.camera_info(t_ns, camera))
-                if units is None and ros2:
-                    w.write("/camera/top", "foxglove.RawImage", t_ns, _raw_image(ep.images[k], t_ns))
-                elif units is None:
-                    w.write_raw("/camera/top", "foxglove.RawImage", t_ns, _raw_image_json(ep.images[k], t_ns))
-                else:
-                    unit = next(units)
-                    w.write("/camera/top", "foxglove.CompressedVideo", t_ns, _video_message(unit if ros2 else base64.b64encode(unit).decode(), t_ns))
+                for view in ["top", *views]:
+                    image, topic = (ep.images if view == "top" else ep.views[view])[k], f"/camera/{view}"
+                    if units is None and ros2:
+                        w.write(topic, "foxglove.RawImage", t_ns, _raw_image(image, t_ns, view))
+                    elif units is None:
+                        w.write_raw(topic, "foxglove.RawImage", t_ns, _raw_image_json(image, t_ns, view))
+                    else:
+                        unit = next(units[view])
+                        w.write(topic, "foxglove.CompressedVideo", t_ns,
+                                _video_message(unit if ros2 else base64.b64encode(unit).decode(), t_ns, view))
                 t += 1
         w.finish()
         stream.flush()
@@ -203,7 +209,7 @@ def write_log(
     return path
 
 
-def _raw_image_json(image: np.ndarray, t_ns: int) -> bytes:
+def _raw_image_json(image: np.ndarray, t_ns: int, frame_id: str = "top") -> bytes:
     """A foxglove.RawImage message as JSON bytes.
 
     Spliced by hand: ``json.dumps`` scans the 300 KB base64 string for characters to
@@ -211,7 +217,7 @@ def _raw_image_json(image: np.ndarray, t_ns: int) -> bytes:
     """
     h, w = image.shape[:2]
     head = json.dumps(
-        {"timestamp": _time(t_ns), "frame_id": "top", "width": w, "height": h, "encoding": "rgb8", "step": w * 3}
+        {"timestamp": _time(t_ns), "frame_id": frame_id, "width": w, "height": h, "encoding": "rgb8", "step": w * 3}
     )
     return b"".join([head[:-1].encode(), b', "data": "', base64.b64encode(np.ascontiguousarray(image).data), b'"}'])
 
@@ -224,15 +230,15 @@ def _image_size(record: CommandRecord, settings: dict) -> tuple[int, int]:
     return int(camera.get("height", 240)), int(camera.get("width", 320))
 
 
-def _video_message(data: bytes | str, t_ns: int) -> dict:
+def _video_message(data: bytes | str, t_ns: int, frame_id: str = "top") -> dict:
     """``data``: the access unit (CDR), or its base64 text (JSON)."""
-    return {"timestamp": _time(t_ns), "frame_id": "top", "data": data, "format": "h264"}
+    return {"timestamp": _time(t_ns), "frame_id": frame_id, "data": data, "format": "h264"}
 
 
-def _raw_image(image: np.ndarray, t_ns: int) -> dict:
+def _raw_image(image: np.ndarray, t_ns: int, frame_id: str = "top") -> dict:
     h, w = image.shape[:2]
     data = np.ascontiguousarray(image).tobytes()
-    return {"timestamp": _time(t_ns), "frame_id": "top", "width": w, "height": h, "encoding": "rgb8", "step": w * 3, "data": data}
+    return {"timestamp": _time(t_ns), "frame_id": frame_id, "width": w, "height": h, "encoding": "rgb8", "step": w * 3, "data": data}
 
 
 def _version() -> str:
@@ -344,37 +350,41 @@ def read_log(path: Path) -> tuple[CommandRecord, dict]:
         paraphrases=tuple(header.get("command_paraphrases") or ()),  # logs before them have none
     )
     frames: dict[int, list] = {}
-    images_at: dict[int, np.ndarray] = {}
-    video: list[tuple[int, bytes]] = []  # (time, H.264 unit), in time order
+    images_at: dict[str, dict[int, np.ndarray]] = {}  # per view: time -> frame
+    video: dict[str, list[tuple[int, bytes]]] = {}  # per view: (time, H.264 unit), in time order
     subtasks = []
     for topic, t_ns, m in messages:
         if topic == "/lcil/subtask":
             subtasks.append(m)
         elif topic == "/robot":
             frames.setdefault(m["subtask_index"], []).append((m["frame_index"], t_ns, m))
-        elif topic == "/camera/top" and "format" in m:  # foxglove.CompressedVideo
-            if m["format"] != "h264":
-                raise LogError(f"{path}: camera video format {m['format']!r}, expected 'h264'")
-            video.append((t_ns, _bytes(m["data"])))
-        elif topic == "/camera/top":
+        elif topic.startswith("/camera/") and topic.count("/") == 2:  # /camera/<view>: top, or an extra view
+            view = topic.split("/")[2]
+            if "format" in m:  # foxglove.CompressedVideo
+                if m["format"] != "h264":
+                    raise LogError(f"{path}: {topic} video format {m['format']!r}, expected 'h264'")
+                video.setdefault(view, []).append((t_ns, _bytes(m["data"])))
+                continue
             if m.get("encoding") != "rgb8":
-                raise LogError(f"{path}: camera image encoding {m.get('encoding')!r}, expected 'rgb8'")
+                raise LogError(f"{path}: {topic} image encoding {m.get('encoding')!r}, expected 'rgb8'")
             pixels = np.frombuffer(_bytes(m["data"]), dtype=np.uint8)
-            images_at[t_ns] = pixels.reshape(m["height"], m["width"], 3)
-    if video:
+            images_at.setdefault(view, {})[t_ns] = pixels.reshape(m["height"], m["width"], 3)
+    for view, units in video.items():
         try:
-            decoded = decode_h264([unit for _, unit in video])
+            decoded = decode_h264([unit for _, unit in units])
         except VideoLogError as exc:
             raise LogError(f"{path}: {exc}") from exc
-        images_at.update({t_ns: frame for (t_ns, _), frame in zip(video, decoded, strict=True)})
+        images_at.setdefault(view, {}).update({t_ns: frame for (t_ns, _), frame in zip(units, decoded, strict=True)})
+    extra = sorted(v for v in images_at if v != "top")
     for s in subtasks:
         rows = sorted(frames.get(s["subtask_index"], []), key=lambda r: r[0])
         if len(rows) != s["length"]:
             raise LogError(f"{path}: sub-task {s['subtask_index']} has {len(rows)} frames, expected {s['length']}")
         try:
-            images = [images_at[t_ns] for _, t_ns, _ in rows]
+            images = [images_at.get("top", {})[t_ns] for _, t_ns, _ in rows]
+            views = {v: np.stack([images_at[v][t_ns] for _, t_ns, _ in rows]) for v in extra if rows}
         except KeyError as exc:
-            raise LogError(f"{path}: sub-task {s['subtask_index']} lacks the image at t={exc} ns") from exc
+            raise LogError(f"{path}: sub-task {s['subtask_index']} lacks an image at t={exc} ns") from exc
         shape = (0, s["image_height"], s["image_width"], 3)
         record.episodes.append(
             EpisodeRecord(
@@ -390,6 +400,7 @@ def read_log(path: Path) -> tuple[CommandRecord, dict]:
                 images=np.ascontiguousarray(np.stack(images)) if images else np.zeros(shape, np.uint8),
                 success=bool(s["success"]),
                 failure=s["failure"],
+                views=views,
             )
         )
     return record, header.get("settings", {})

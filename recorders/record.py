@@ -202,7 +202,8 @@ def _check_existing(layout: DatasetLayout, settings: DemoSettings, form: str | N
         return form or DEFAULT_EPISODE_FORM
     info = layout.info()
     form = check_form(info, form, layout.root)
-    wanted = {"fps": settings.fps, "features": recorded_features(settings.camera.height, settings.camera.width, form)}
+    wanted = {"fps": settings.fps,
+              "features": recorded_features(settings.camera.height, settings.camera.width, form, settings.cameras)}
     check_compatible(info, wanted, "this recording")
     return form
 

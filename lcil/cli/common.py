@@ -66,6 +66,25 @@ def add_scene_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_camera_option(p) -> None:
+    from lcil.sim.views import VIEWS
+
+    p.add_argument(
+        "--cameras", default="",
+        help=f"extra camera views recorded as video beside the top one, comma-separated from {', '.join(VIEWS)} "
+        "(a wrist camera on the hand, a front view across the table); default none",
+    )
+
+
+def parse_cameras(text: str) -> tuple[str, ...]:
+    from lcil.sim.views import check_views
+
+    try:
+        return check_views(v.strip().lower() for v in text.split(",") if v.strip())
+    except ValueError as exc:
+        raise UsageError(f"--cameras: {exc}") from None
+
+
 def add_world_options(p) -> None:
     from lcil.scene.world import AXIS_CHOICES, WORLDS
 
@@ -114,7 +133,8 @@ def demo_settings(args, split: str = "train"):
     if args.fps < 1 or 500 % args.fps:
         raise UsageError(f"--fps must divide the 500 Hz physics rate (e.g. 5, 10, 20, 25, 50); got {args.fps}")
     return DemoSettings(
-        scene=scene, camera=CameraConfig(height=h, width=w), fps=args.fps, split=split, labels=args.labels, visual=args.visual
+        scene=scene, camera=CameraConfig(height=h, width=w), fps=args.fps, split=split, labels=args.labels, visual=args.visual,
+        cameras=parse_cameras(getattr(args, "cameras", "") or ""),
     )
 
 

@@ -7,7 +7,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from lcil.cli.common import add_scene_options, demo_settings
+from lcil.cli.common import add_camera_option, add_scene_options, demo_settings
 from recorders.mcap_formats import DEFAULT_LOG_ENCODING, LOG_ENCODINGS
 
 DEFAULT_OUT = Path("datasets/lcil/pick_place")
@@ -121,6 +121,7 @@ def register(sub) -> None:
     rec.add_argument("--backend", default="local", choices=("local", "ray"), help="worker processes (default) or Ray tasks")
     rec.add_argument("--address", default=None, help="Ray cluster address (with --backend ray; default: start Ray locally)")
     add_scene_options(rec)
+    add_camera_option(rec)
     rec.set_defaults(func=cmd_record)
 
     conv = sub.add_parser("convert", help="convert MCAP command logs into a LeRobot dataset")
@@ -144,6 +145,7 @@ def register_bench(bench_sub) -> None:
     br.add_argument("--json", default=None, help="also write the result as JSON here")
     br.add_argument("--log-encoding", default=DEFAULT_LOG_ENCODING, choices=LOG_ENCODINGS, help="the MCAP logs' messages")
     add_scene_options(br)
+    add_camera_option(br)
     br.set_defaults(func=cmd_bench_record)
 
     be = bench_sub.add_parser("expert", help="scripted expert sub-task success over many scenes")

@@ -30,6 +30,7 @@ class EpisodeRecord:
     images: np.ndarray  # (T, H, W, 3) uint8
     success: bool
     failure: str | None = None  # why it failed, when it did
+    views: dict[str, np.ndarray] = field(default_factory=dict)  # extra cameras' (T, H, W, 3) frames, by view
 
     @property
     def length(self) -> int:

@@ -21,6 +21,7 @@ from lcil.sim import checks
 from lcil.sim.expert import ExpertError, ScriptedExpert
 from lcil.sim.panda import DEFAULT_VISUAL, VISUALS
 from lcil.sim.table_top import CameraConfig, TableTop
+from lcil.sim.views import check_views
 
 # Chooses the instruction a frame carries for a sub-task: a wording from the
 # language generator ("grab the red mug", "pick the red cup up", ...), or the
@@ -51,16 +52,21 @@ class DemoSettings:
     split: str = "train"
     labels: str = "varied"  # a key of LABELERS
     visual: str = DEFAULT_VISUAL  # the Panda's visual model (lcil.sim.panda.VISUALS): looks only, same physics
+    cameras: tuple[str, ...] = ()  # extra views recorded beside the top camera (lcil.sim.views.VIEWS)
 
     def __post_init__(self) -> None:
         if self.labels not in LABELERS:
             raise SceneError(f"unknown label style {self.labels!r}; choose from {', '.join(LABELERS)}")
         if self.visual not in VISUALS:
             raise SceneError(f"unknown visual model {self.visual!r}; choose from {', '.join(VISUALS)}")
+        try:
+            object.__setattr__(self, "cameras", check_views(self.cameras))
+        except ValueError as exc:
+            raise SceneError(str(exc)) from None
 
     def table_top(self, scene: SceneSpec) -> TableTop:
         """The scene compiled with these settings' camera, control rate and visual model."""
-        return TableTop(scene, self.camera, self.fps, self.visual)
+        return TableTop(scene, self.camera, self.fps, self.visual, views=self.cameras)
 
 
 def command_rng(seed: int, split: str) -> np.random.Generator:
@@ -152,6 +158,7 @@ def _run_subtask(sim, expert, subtask, index, table, slot_objects, held, label, 
         actions=np.zeros((0, 8), np.float32),
         images=np.zeros((0, sim.camera.height, sim.camera.width, 3), np.uint8),
         success=False,
+        views={v: np.zeros((0, sim.camera.height, sim.camera.width, 3), np.uint8) for v in sim.views},
     )
     try:
         plan = expert.plan(subtask)
@@ -161,12 +168,15 @@ def _run_subtask(sim, expert, subtask, index, table, slot_objects, held, label, 
     n = len(plan.actions)
     states = np.empty((n, 8), np.float32)
     images = (np.empty if render else np.zeros)((n, sim.camera.height, sim.camera.width, 3), np.uint8)
+    views = {v: (np.empty if render else np.zeros)(images.shape, np.uint8) for v in sim.views}
     for t, action in enumerate(plan.actions):
         states[t] = sim.state()
         if render:
             images[t] = sim.render()
+            for v, frames in views.items():
+                frames[t] = sim.render(v)
         sim.step(action)
-    episode.states, episode.actions, episode.images = states, plan.actions.copy(), images
+    episode.states, episode.actions, episode.images, episode.views = states, plan.actions.copy(), images, views
     if subtask.action == "pick":
         episode.failure = checks.pick_failure(sim, subtask.target)
     else:

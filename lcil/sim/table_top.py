@@ -32,6 +32,7 @@ from lcil.sim.entities import Bin, Cup, Distractor, TableArena
 from lcil.sim.ik import ArmIK, gripper_down
 from lcil.sim.panda import DEFAULT_VISUAL, Panda
 from lcil.sim.render import OffscreenRenderer
+from lcil.sim.views import add_views
 from lcil.sim.world import apply_world
 
 __all__ = ["CameraConfig", "ObjectState", "TableTop", "HOME_TCP", "HOME_YAW"]
@@ -75,9 +76,12 @@ class TableTop:
         fps: int = 10,
         visual: str = DEFAULT_VISUAL,
         spare_cups: tuple[str, ...] = (),
+        views: tuple[str, ...] = (),
     ):
         """``spare_cups``: colours of cups built off the table, out of every query and
-        out of view, that :meth:`add_cup` can bring in mid-command (a perturbation)."""
+        out of view, that :meth:`add_cup` can bring in mid-command (a perturbation).
+        ``views``: extra cameras (:data:`lcil.sim.views.VIEWS`) that :meth:`render` can
+        show beside the top one, at the same image size."""
         self.scene = scene
         self.camera = camera or CameraConfig()
         self.fps = fps
@@ -114,6 +118,9 @@ class TableTop:
             frame.pos = [SPARE_PARKING[0], SPARE_PARKING[1] + 0.15 * k, 0.0]
             self._spares.append((color, entity))
 
+        view_cameras = add_views(self.arena, self.arm, views)
+        self.views = tuple(view_cameras)
+
         self.physics = mjcf.Physics.from_mjcf_model(self.arena.mjcf_model)
         self.model: mujoco.MjModel = self.physics.model.ptr
         self.data: mujoco.MjData = self.physics.data.ptr
@@ -130,6 +137,7 @@ class TableTop:
         self._tcp_site = int(bind(self.arm.tcp).element_id)
         self._pad_geoms = set(np.array(bind(self.arm.pads).element_id).ravel().tolist())
         self._cam_id = int(bind(self.arena.top_camera).element_id)
+        self._view_ids = {name: int(bind(camera).element_id) for name, camera in view_cameras.items()}
         self._body_ids = {
             i: self._root_body_id(e) for i, e in {**self._cup_entities, **self._bin_entities}.items()
         }
@@ -201,11 +209,13 @@ class TableTop:
 
     # -- sensing ---------------------------------------------------------------------
 
-    def render(self) -> np.ndarray:
-        """The top-down RGB image, (height, width, 3) uint8."""
+    def render(self, view: str | None = None) -> np.ndarray:
+        """The top-down RGB image (or that of the extra camera ``view``), (height, width, 3) uint8."""
+        if view is not None and view not in self._view_ids:
+            raise ValueError(f"this scene was built without the {view!r} camera (views: {', '.join(self.views) or 'none'})")
         if self._renderer is None:
             self._renderer = OffscreenRenderer(self.model, self.camera.height, self.camera.width)
-        return self._renderer.render(self.data, self._cam_id)
+        return self._renderer.render(self.data, self._cam_id if view is None else self._view_ids[view])
 
     def calibration(self):
         """The top camera's intrinsics and pose (:class:`lcil.sim.camera.Calibration`) in this scene's world."""
