@@ -74,7 +74,16 @@ def cmd_train_detector(args) -> int:
             raise UsageError(f"--{name.replace('_', '-')} must be at least 1; got {getattr(args, name)}")
     recipe = DetectorRecipe(scenes=args.scenes, steps=args.steps, batch_size=args.batch_size, width=args.width,
                             workers=args.workers, seed=args.seed)
-    folder = train_detector(recipe, out, progress=not args.quiet)
+    if args.frames:
+        from lcil.training.detector import load_frames
+
+        if not Path(args.frames).is_file():
+            raise UsageError(f"--frames {args.frames}: no such file")
+        try:
+            load_frames(Path(args.frames), recipe)
+        except (ValueError, KeyError, OSError) as exc:
+            raise UsageError(f"--frames: {exc}") from exc
+    folder = train_detector(recipe, out, progress=not args.quiet, frames=args.frames)
     print(f"trained detector: {folder}")
     return 0
 
@@ -92,6 +101,8 @@ def register(sub) -> None:
     td.add_argument("--width", type=int, default=DetectorRecipe.width, help="channels of the network's first stage")
     td.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes rendering the images")
     td.add_argument("--seed", type=int, default=DetectorRecipe.seed)
+    td.add_argument("--frames", default=None,
+                    help="frames.npz rendered by an earlier run for the same --scenes (skips the rendering)")
     td.add_argument("--quiet", action="store_true")
     td.set_defaults(func=cmd_train_detector)
 

@@ -132,8 +132,8 @@ class ColorDetector(CalibratedDetector):
                     points = cv2.findNonZero((comp[y : y + bh, x : x + bw] == j).astype(np.uint8))
                     points = points + np.array([x, y], dtype=np.int32)
                     hull = cv2.convexHull(points)
-                    if min(cv2.minAreaRect(hull)[1]) < 0.45 * bin_px:
-                        continue  # long and thin (a shadow's edge, a strip of colour): no square bin
+                    if too_thin_for_a_bin(hull, bin_px):
+                        continue
                     bins.append((Detection("bin", color, bbox, area), hull))
                 elif size <= 1.6 * cup_px:
                     centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
@@ -178,6 +178,11 @@ def slot_centres(hull: np.ndarray, camera) -> tuple[np.ndarray, list[np.ndarray]
     return floor, slots, max(1, int(round(0.6 * CUP_RADIUS * ppm)))
 
 
+def too_thin_for_a_bin(hull: np.ndarray, bin_px: float) -> bool:
+    """Long and thin (a shadow's edge, a strip of colour): no square bin."""
+    return min(cv2.minAreaRect(hull)[1]) < 0.45 * bin_px
+
+
 def disc(array: np.ndarray, p: np.ndarray, radius: int) -> np.ndarray:
     """The square window of ``array`` within ``radius`` pixels of the pixel holding the
     continuous point ``p`` (clipped at the image's edges)."""
@@ -211,7 +216,10 @@ def bin_floor(hull: np.ndarray, camera) -> tuple[np.ndarray, tuple[np.ndarray, n
     principal = camera.project(camera.nadir[None])[0]
     lift = camera.position[2] / (camera.position[2] - BIN_WALL_HEIGHT)
     corners = cv2.boxPoints(cv2.minAreaRect(hull))
-    axes = tuple((e / np.linalg.norm(e)) for e in (corners[1] - corners[0], corners[2] - corners[1]))
+    sides = (corners[1] - corners[0], corners[2] - corners[1])
+    if min(np.linalg.norm(e) for e in sides) < 1e-6:  # a one-pixel line: no rectangle to turn by
+        sides = (np.array([1.0, 0.0]), np.array([0.0, 1.0]))
+    axes = tuple((e / np.linalg.norm(e)) for e in sides)
     points = hull.reshape(-1, 2).astype(np.float64) + 0.5 - principal  # pixel centres
     centre = np.zeros(2)
     for u in axes:

@@ -35,11 +35,13 @@ from lcil.perception.detector import (
     nearest_free,
     pixels_per_metre,
     slot_centres,
+    too_thin_for_a_bin,
 )
 from lcil.scene.objects import BIN_OUTER_HALF, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, OBJECT_TYPES, decode_class
 
 CLASSES = 1 + len(OBJECT_TYPES) * len(COLOR_NAMES)  # 0: background; else the object table's class id
 WEIGHTS_FILE = "detector.pt"
+CUP_MIN_AREA = 0.4  # of a whole cup's top view: smaller cup parts are dropped
 CONFIG_FILE = "detector.json"
 
 
@@ -92,15 +94,18 @@ def to_input(images: np.ndarray, scale: int) -> torch.Tensor:
     return nn.functional.avg_pool2d(x, scale) if scale > 1 else x
 
 
-def class_map(segmentation: np.ndarray, class_ids: dict[int, int]) -> np.ndarray:
-    """A segmentation (scene object index per pixel; distractors and the rest negative)
-    as per-pixel class ids (0: background)."""
+def class_map(segmentation: np.ndarray, class_ids: dict[int, int], distractor: int = 0) -> np.ndarray:
+    """A segmentation (scene object index per pixel; distractors -2 and below, the rest
+    -1) as per-pixel class ids (0: background). ``distractor``: the id distractor pixels
+    take (background by default; the training set marks them to weigh them as the hard
+    negatives they are)."""
     lookup = np.zeros(int(max(class_ids, default=0)) + 2, dtype=np.int64)
     for index, cid in class_ids.items():
         lookup[index] = cid
     out = np.zeros(segmentation.shape, dtype=np.int64)
     mine = segmentation >= 0
     out[mine] = lookup[segmentation[mine]]
+    out[segmentation <= -2] = distractor
     return out
 
 
@@ -151,6 +156,10 @@ class LearnedDetector(CalibratedDetector):
         cup_px = 2 * CUP_RADIUS * pixels_per_metre(camera, CUP_HEIGHT)
         bin_px = 2 * BIN_OUTER_HALF * ppm
         min_area = 0.15 * math.pi * (CUP_RADIUS * ppm) ** 2
+        # A cup's rim seen from above covers pi (r ppm(h))^2 pixels; a cup part under 40 %
+        # of that is not trusted (what the network calls a cup there has mostly been a
+        # distractor's highlight: 12 of 48 false cups on 240 varied scenes, no true one).
+        min_cup_area = CUP_MIN_AREA * math.pi * (cup_px / 2) ** 2
         cups, bins = [], []
         for cid in np.unique(labels):
             decoded = decode_class(int(cid)) if cid else None
@@ -160,12 +169,17 @@ class LearnedDetector(CalibratedDetector):
             n, comp, stats, _ = cv2.connectedComponentsWithStats((labels == cid).astype(np.uint8), connectivity=8)
             for j in range(1, n):
                 x, y, bw, bh, area = (int(v) for v in stats[j])
-                if area < min_area or (obj_type == "bin" and max(bw, bh) < 0.55 * bin_px) or (obj_type == "cup" and max(bw, bh) > 1.6 * cup_px):
+                if area < min_area or (obj_type == "bin" and max(bw, bh) < 0.55 * bin_px) or (
+                    obj_type == "cup" and (max(bw, bh) > 1.6 * cup_px or area < min_cup_area)
+                ):
                     continue  # specks, or a part too small or too large for its class
                 bbox = (x / w, y / h, (x + bw) / w, (y + bh) / h)
                 if obj_type == "bin":
                     points = cv2.findNonZero((comp[y : y + bh, x : x + bw] == j).astype(np.uint8)) + np.array([x, y], dtype=np.int32)
-                    bins.append((Detection("bin", color, bbox, area), cv2.convexHull(points), int(cid)))
+                    hull = cv2.convexHull(points)
+                    if too_thin_for_a_bin(hull, bin_px):
+                        continue
+                    bins.append((Detection("bin", color, bbox, area), hull, int(cid)))
                 else:
                     centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
                     cups.append(Detection("cup", color, bbox, area, centre))

@@ -8,9 +8,14 @@ for one frame of every scene, the arm posed over the table (the runner looks mid
 when recovery is on). Distractors, the table and the arm are background. Images are
 stored at the network's input size (the camera image shrunk by its scale).
 
-The network trains on random crops, class-weighted cross-entropy (objects are a few
-per cent of the pixels), Adam with a cosine schedule; weights go to
-``<out>/detector.pt`` beside ``detector.json``, outside git like the policy's.
+The network trains on crops, half of them centred on an object or a distractor (most
+of a frame is table), with the frame's brightness and colour balance jittered a little
+(lights the training split never draws). The loss is class-weighted cross-entropy
+(objects are a few per cent of the pixels) with distractor pixels weighted as the hard
+negatives they are: a red ball must not read as a red cup. Adam with a one-cycle
+schedule; weights go to ``<out>/detector.pt`` beside ``detector.json``, outside git
+like the policy's. The rendered frames are kept in ``<out>/frames.npz`` so a second
+fit (other steps, other width) need not render them again (``--frames``).
 """
 
 from __future__ import annotations
@@ -25,16 +30,21 @@ import numpy as np
 
 THESIS_SHARE = 0.2  # of the scenes: the thesis world, exactly as evaluated
 PREFILL = 0.5  # a bin starts with 1-3 cups in it half the time
+DISTRACTOR = 255  # stored label of a distractor's pixels: background, weighted
+FRAMES_FILE = "frames.npz"
 
 
 @dataclass(frozen=True)
 class DetectorRecipe:
     scenes: int = 1000  # training scenes; two frames each (arm at home, arm over the table)
     first_seed: int = 100_000  # training-split seeds, far from the recorder's
-    steps: int = 3000
+    steps: int = 14000
     batch_size: int = 16
     crop: int = 64  # crop side at the network's input size
     lr: float = 3e-3
+    hard_negative: float = 6.0  # loss weight of a distractor pixel against the table's 1
+    focus: float = 0.5  # share of crops centred on an object or distractor pixel
+    recolour: float = 0.5  # share of crops whose distractors take another hue
     width: int = 16
     scale: int = 2
     image_height: int = 240
@@ -67,7 +77,7 @@ def _scene_frames(job) -> tuple[np.ndarray, np.ndarray]:
             image, seg = sim.render(), sim.segmentation()
             s = recipe.scale
             images.append(cv2.resize(image, (image.shape[1] // s, image.shape[0] // s), interpolation=cv2.INTER_AREA))
-            labels.append(class_map(seg, ids)[s // 2 :: s, s // 2 :: s].astype(np.uint8))
+            labels.append(class_map(seg, ids, DISTRACTOR)[s // 2 :: s, s // 2 :: s].astype(np.uint8))
         return np.stack(images), np.stack(labels)
     finally:
         sim.close()
@@ -91,41 +101,116 @@ def _pose_arm(sim, rng) -> None:
         return
 
 
+RENDER_FIELDS = ("scenes", "first_seed", "scale", "image_height", "image_width")
+
+
 def make_data(recipe: DetectorRecipe, progress: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """Render the training set: (N, h, w, 3) uint8 images and (N, h, w) uint8 class maps."""
+    """Render the training set: (N, h, w, 3) uint8 images and (N, h, w) uint8 class maps
+    (``DISTRACTOR`` where a distractor shows)."""
     from tqdm import tqdm
 
     jobs = [(recipe.first_seed + k, recipe) for k in range(recipe.scenes)]
     bar = tqdm(total=len(jobs), unit="scene", desc="rendering", disable=not progress)
-    out = []
+    out = {}
     if recipe.workers <= 1:
         for job in jobs:
-            out.append(_scene_frames(job))
+            out[job[0]] = _scene_frames(job)
             bar.update()
     else:
         from lcil.parallel.processes import imap_unordered
 
-        for result in imap_unordered(_scene_frames, jobs, recipe.workers, chunksize=8):
-            out.append(result)
+        for seed, result in imap_unordered(_seeded_frames, jobs, recipe.workers, chunksize=8):
+            out[seed] = result
             bar.update()
     bar.close()
-    return np.concatenate([i for i, _ in out]), np.concatenate([lab for _, lab in out])
+    ordered = [out[seed] for seed, _ in jobs]  # seed order, whatever order the workers finished in
+    return np.concatenate([i for i, _ in ordered]), np.concatenate([lab for _, lab in ordered])
+
+
+def _seeded_frames(job):
+    return job[0], _scene_frames(job)
+
+
+def save_frames(path: Path, images: np.ndarray, labels: np.ndarray, recipe: DetectorRecipe) -> None:
+    key = json.dumps({f: getattr(recipe, f) for f in RENDER_FIELDS}, sort_keys=True)
+    np.savez(path, images=images, labels=labels, key=np.array(key))
+
+
+def load_frames(path: Path, recipe: DetectorRecipe) -> tuple[np.ndarray, np.ndarray]:
+    """Frames rendered before for the same scenes and image size (or a ValueError naming
+    what differs)."""
+    with np.load(path) as saved:
+        key = json.loads(str(saved["key"]))
+        wanted = {f: getattr(recipe, f) for f in RENDER_FIELDS}
+        differ = {f: (key.get(f), v) for f, v in wanted.items() if key.get(f) != v}
+        if differ:
+            raise ValueError(f"{path} was rendered for other settings: " +
+                             ", ".join(f"{f} {a} (wanted {b})" for f, (a, b) in differ.items()))
+        return saved["images"], saved["labels"]
 
 
 def class_weights(labels: np.ndarray, classes: int) -> np.ndarray:
-    """Inverse square-root frequency, background 1 (every class present at least once counts)."""
-    counts = np.bincount(labels.ravel(), minlength=classes).astype(np.float64)
+    """Inverse square-root frequency, background 1 (every class present at least once
+    counts; distractor pixels count as background)."""
+    counts = np.bincount(labels.ravel(), minlength=256)[:256].astype(np.float64)
+    counts[0] += counts[DISTRACTOR]
+    counts = counts[:classes]
     weights = np.where(counts > 0, np.sqrt(counts[0] / np.maximum(counts, 1)), 1.0)
     return (weights / weights[0]).astype(np.float32)
 
 
-def _crops(images, labels, size: int, batch: int, rng):
+def _crops(images, labels, size: int, batch: int, rng, focus: float = 0.0):
+    """``batch`` crops; a ``focus`` share of them centred on a random object or
+    distractor pixel of their frame (clipped to the frame)."""
     n, h, w = labels.shape
     idx = rng.integers(n, size=batch)
     ys, xs = rng.integers(0, h - size + 1, size=batch), rng.integers(0, w - size + 1, size=batch)
+    for k in np.flatnonzero(rng.random(batch) < focus):
+        py, px = np.nonzero(labels[idx[k]])
+        if len(py):
+            j = rng.integers(len(py))
+            ys[k] = np.clip(py[j] - size // 2, 0, h - size)
+            xs[k] = np.clip(px[j] - size // 2, 0, w - size)
     img = np.stack([images[i, y : y + size, x : x + size] for i, y, x in zip(idx, ys, xs)])
     lab = np.stack([labels[i, y : y + size, x : x + size] for i, y, x in zip(idx, ys, xs)])
     return img, lab
+
+
+def _photometric(x, rng):
+    """Each crop's brightness (x0.75-1.25) and colour balance (x0.92-1.08 per channel)
+    jittered, on inputs in [-1, 1]."""
+    import torch
+
+    n = x.shape[0]
+    gain = rng.uniform(0.75, 1.25, size=(n, 1)) * rng.uniform(0.92, 1.08, size=(n, 3))
+    gain = torch.from_numpy(gain.astype(np.float32))[:, :, None, None]
+    return ((x + 1.0) * gain - 1.0).clamp(-1.0, 1.0)
+
+
+def _recolour_distractors(x, hard, rng, share: float):
+    """In a ``share`` of the crops, turn the distractors' pixels to another hue (a
+    rotation about the grey axis) and saturation: a distractor is background whatever
+    its colour, so the network must tell it by its shape, not by a hue the training
+    scenes happen to give distractors. Objects keep their colours (their class)."""
+    import torch
+
+    n = x.shape[0]
+    pick = np.flatnonzero(rng.random(n) < share)
+    if not len(pick):
+        return x
+    x = x.clone()
+    axis = np.ones(3) / np.sqrt(3.0)
+    cross = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    for k in pick:
+        angle = rng.uniform(0, 2 * np.pi)
+        turn = np.eye(3) * np.cos(angle) + np.sin(angle) * cross + (1 - np.cos(angle)) * np.outer(axis, axis)
+        rgb = (x[k] + 1.0) / 2.0  # (3, h, w) in [0, 1]
+        grey = rgb.mean(0, keepdim=True)
+        turned = torch.einsum("ij,jhw->ihw", torch.from_numpy((turn * 1.0).astype(np.float32)), rgb - grey)
+        turned = (grey + turned * float(rng.uniform(0.6, 1.4))).clamp(0.0, 1.0) * 2.0 - 1.0
+        mask = hard[k][None].expand_as(turned)
+        x[k] = torch.where(mask, turned, x[k])
+    return x
 
 
 def fit(images: np.ndarray, labels: np.ndarray, recipe: DetectorRecipe, log=print):
@@ -139,14 +224,21 @@ def fit(images: np.ndarray, labels: np.ndarray, recipe: DetectorRecipe, log=prin
     model = PixelNet(NetConfig(recipe.width, recipe.scale)).train()
     opt = torch.optim.Adam(model.parameters(), lr=recipe.lr)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=recipe.lr, total_steps=recipe.steps, pct_start=0.1)
-    loss_fn = torch.nn.CrossEntropyLoss(weight=torch.from_numpy(class_weights(labels, CLASSES)))
+    weights = torch.from_numpy(class_weights(labels, CLASSES))
     losses, started = [], time.time()
     for step in range(recipe.steps):
-        img, lab = _crops(images, labels, min(recipe.crop, labels.shape[1], labels.shape[2]), recipe.batch_size, rng)
+        img, lab = _crops(images, labels, min(recipe.crop, labels.shape[1], labels.shape[2]), recipe.batch_size, rng,
+                          recipe.focus)
         if rng.random() < 0.5:  # the view mirrored: layouts have no handedness
             img, lab = img[:, :, ::-1], lab[:, :, ::-1]
-        x = to_input(img, 1)  # already at the network's input size
-        loss = loss_fn(model(x), torch.from_numpy(np.ascontiguousarray(lab)).long())
+        lab = torch.from_numpy(np.ascontiguousarray(lab)).long()
+        hard = lab == DISTRACTOR
+        x = _recolour_distractors(to_input(img, 1), hard, rng, recipe.recolour)  # already at the input size
+        x = _photometric(x, rng)
+        target = lab.masked_fill(hard, 0)
+        pixel_weight = weights[target] * torch.where(hard, recipe.hard_negative, 1.0)
+        per_pixel = torch.nn.functional.cross_entropy(model(x), target, reduction="none")
+        loss = (per_pixel * pixel_weight).sum() / pixel_weight.sum()
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -157,8 +249,9 @@ def fit(images: np.ndarray, labels: np.ndarray, recipe: DetectorRecipe, log=prin
     return model.eval(), losses
 
 
-def train_detector(recipe: DetectorRecipe, out: Path, progress: bool = True) -> Path:
-    """Render, train and save; returns the folder holding the detector."""
+def train_detector(recipe: DetectorRecipe, out: Path, progress: bool = True, frames: Path | None = None) -> Path:
+    """Render (or load ``frames``, or ``<out>/frames.npz`` left by an earlier run), train
+    and save; returns the folder holding the detector."""
     import torch
 
     from lcil.perception.learned import CONFIG_FILE, WEIGHTS_FILE, NetConfig
@@ -167,13 +260,22 @@ def train_detector(recipe: DetectorRecipe, out: Path, progress: bool = True) -> 
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(max(1, os.cpu_count() or 1))
     t0 = time.time()
-    images, labels = make_data(recipe, progress)
+    cached = Path(frames) if frames is not None else out / FRAMES_FILE
+    if cached.is_file():
+        images, labels = load_frames(cached, recipe)
+        if progress:
+            print(f"frames from {cached} ({len(images)} images)")
+    elif frames is not None:
+        raise FileNotFoundError(f"{frames}: no rendered frames there")
+    else:
+        images, labels = make_data(recipe, progress)
+        save_frames(cached, images, labels, recipe)
     t1 = time.time()
     model, losses = fit(images, labels, recipe, log=print if progress else None)
     t2 = time.time()
     torch.save(model.state_dict(), out / WEIGHTS_FILE)
     meta = {**NetConfig(recipe.width, recipe.scale).to_dict(), "recipe": asdict(recipe), "images": int(len(images)),
-            "render_seconds": round(t1 - t0, 1), "train_seconds": round(t2 - t1, 1),
+            "frames": str(cached), "render_seconds": round(t1 - t0, 1), "train_seconds": round(t2 - t1, 1),
             "final_loss": round(float(np.mean(losses[-50:])), 5)}
     (out / CONFIG_FILE).write_text(json.dumps(meta, indent=2))
     return out

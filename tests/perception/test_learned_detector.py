@@ -4,6 +4,7 @@ loading, the label map's reading into objects, and lcil eval with it."""
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,18 @@ from lcil.perception.scoring import DetectionScore
 from lcil.scene.sampler import SceneConfig, sample_scene
 from lcil.scene.world import WorldConfig
 from lcil.sim.table_top import TableTop
-from lcil.training.detector import DetectorRecipe, fit, make_data, train_detector
+from lcil.training.detector import (
+    DISTRACTOR,
+    DetectorRecipe,
+    _crops,
+    _recolour_distractors,
+    class_weights,
+    fit,
+    load_frames,
+    make_data,
+    save_frames,
+    train_detector,
+)
 
 LCIL = str(Path(sys.executable).with_name("lcil"))
 TINY = DetectorRecipe(scenes=2, steps=30, batch_size=4, crop=48, width=4, first_seed=5)
@@ -24,6 +36,53 @@ def test_segmentation_becomes_class_ids_and_distractors_background():
     seg = np.array([[-1, 0, 1], [-2, -3, 2]], dtype=np.int16)
     out = class_map(seg, {0: 3, 1: 9, 2: 7})
     assert out.tolist() == [[0, 3, 9], [0, 0, 7]]
+    assert class_map(seg, {0: 3, 1: 9, 2: 7}, DISTRACTOR).tolist() == [[0, 3, 9], [DISTRACTOR, DISTRACTOR, 7]]
+
+
+def test_class_weights_count_distractors_as_background_and_weigh_rare_classes_up():
+    labels = np.zeros((1, 10, 10), dtype=np.uint8)
+    labels[0, :2] = DISTRACTOR  # 20 distractor pixels, 70 table
+    labels[0, 2, :] = 3  # 10 pixels of class 3
+    w = class_weights(labels, CLASSES)
+    assert w.shape == (CLASSES,) and w[0] == 1.0
+    assert w[3] == pytest.approx(np.sqrt(90 / 10))  # table and distractors together are the background
+    assert (np.delete(w, 3) == 1.0).all()  # classes never seen keep weight 1
+
+
+def test_focused_crops_centre_on_objects_and_distractors():
+    images = np.zeros((3, 60, 80, 3), dtype=np.uint8)
+    labels = np.zeros((3, 60, 80), dtype=np.uint8)
+    labels[:, 40:44, 70:74] = DISTRACTOR
+    rng = np.random.default_rng(0)
+    _, focused = _crops(images, labels, 16, 64, rng, focus=1.0)
+    assert all((crop == DISTRACTOR).any() for crop in focused)  # every crop shows the one thing there is
+    _, random = _crops(images, labels, 16, 64, rng, focus=0.0)
+    assert np.mean([(crop == DISTRACTOR).any() for crop in random]) < 0.5
+
+
+def test_recolouring_turns_only_the_distractors_hue():
+    import torch
+
+    x = torch.zeros(2, 3, 4, 4)
+    x[:, 0] = 0.8  # a red frame, in [-1, 1]
+    hard = torch.zeros(2, 4, 4, dtype=torch.bool)
+    hard[:, :2] = True  # the top half is a distractor
+    out = _recolour_distractors(x, hard, np.random.default_rng(1), share=1.0)
+    assert torch.equal(out[:, :, 2:], x[:, :, 2:])  # objects and table keep their colours
+    assert (out[:, :, :2] - x[:, :, :2]).abs().amax() > 0.1  # the distractor took another hue
+    assert out.min() >= -1 and out.max() <= 1 and torch.equal(x[:, 0], torch.full((2, 4, 4), 0.8))  # input untouched
+    assert torch.equal(_recolour_distractors(x, hard, np.random.default_rng(1), share=0.0), x)
+
+
+def test_frames_are_kept_and_reused_only_for_the_same_render_settings(tmp_path):
+    images = np.zeros((2, 6, 8, 3), dtype=np.uint8)
+    labels = np.ones((2, 6, 8), dtype=np.uint8)
+    path = tmp_path / "frames.npz"
+    save_frames(path, images, labels, TINY)
+    again, lab = load_frames(path, replace(TINY, steps=999, width=8))  # fitting settings may differ
+    assert again.shape == images.shape and (lab == 1).all()
+    with pytest.raises(ValueError, match="scenes 2 \\(wanted 3\\)"):
+        load_frames(path, replace(TINY, scenes=3))
 
 
 @pytest.fixture(scope="module")
@@ -37,9 +96,9 @@ def test_the_training_set_holds_each_scenes_classes_with_the_arm_at_home_and_ove
     for k, seed in enumerate((5, 6)):
         home, posed = labels[2 * k], labels[2 * k + 1]
         assert not np.array_equal(images[2 * k], images[2 * k + 1])  # the arm moved into view
-        assert set(np.unique(home)) - {0} <= set(range(1, CLASSES))
+        assert set(np.unique(home)) - {0, DISTRACTOR} <= set(range(1, CLASSES))
         assert (home > 0).mean() > 0.02  # objects are labelled
-        assert (posed > 0).sum() <= (home > 0).sum()  # the arm only hides objects
+        assert (posed > 0).sum() <= (home > 0).sum()  # the arm only hides objects and distractors
 
 
 def test_a_tiny_network_learns_saves_and_loads(data, tmp_path):
@@ -49,6 +108,12 @@ def test_a_tiny_network_learns_saves_and_loads(data, tmp_path):
     folder = train_detector(TINY, tmp_path / "det", progress=False)
     meta = json.loads((folder / "detector.json").read_text())
     assert meta["classes"] == CLASSES and meta["images"] == 4 and meta["recipe"]["steps"] == TINY.steps
+    kept = folder / "frames.npz"
+    assert kept.is_file()  # a second fit needs no rendering
+    again = train_detector(replace(TINY, steps=5), tmp_path / "det2", progress=False, frames=kept)
+    assert json.loads((again / "detector.json").read_text())["frames"] == str(kept)
+    with pytest.raises(FileNotFoundError, match="no rendered frames there"):
+        train_detector(TINY, tmp_path / "det3", progress=False, frames=tmp_path / "none.npz")
     loaded = LearnedDetector.load(folder)
     sim = TableTop(sample_scene(3, split="eval"))
     try:
@@ -90,3 +155,21 @@ def test_a_perfect_label_map_reads_into_the_true_objects_and_slots(axis, monkeyp
     assert score.accuracy == 1.0 and score.false_positives == 0, score.confusion
     bins = np.array(score.point_errors["bin"])
     assert len(bins) >= 4 and bins.max() <= 2.0  # pixels from the true next free slot, cups in the bins
+
+
+def test_a_thin_strip_or_a_speck_in_an_object_class_is_no_object(monkeypatch):
+    """What a network may label in passing (a shadow's edge as a bin, a highlight as a
+    cup) is read as nothing: no bin from a one-pixel line, no cup from a fifth of one."""
+    sim = TableTop(sample_scene(3, split="eval"))
+    try:
+        detector = LearnedDetector(PixelNet(NetConfig(4, 2)), NetConfig(4, 2), sim.calibration())
+        labels = np.zeros((240, 320), dtype=np.int64)
+        bin_class, cup_class = 1 + 6 * 1 + 2, 1 + 3
+        labels[100, 40:200] = bin_class  # a line as long as two bins
+        labels[30:33, 250:253] = cup_class  # 9 pixels where a cup covers ~450
+        monkeypatch.setattr(detector, "labels", lambda image: labels)
+        assert detector.detect(sim.render()) == []
+        labels[150:166, 250:266] = cup_class  # a cup-sized blob is one
+        assert [(d.type, d.class_id) for d in detector.detect(sim.render())] == [("cup", cup_class)]
+    finally:
+        sim.close()
