@@ -41,6 +41,7 @@ from mcap.writer import CompressionType, Writer
 from lcil.demos.records import CommandRecord, EpisodeRecord
 from lcil.scene.objects import SceneSpec, decode_class
 from lcil.scene.robot import ROBOT_TYPE
+from lcil.scene.table_frame import move_table
 from lcil.sim.camera import scene_camera
 from recorders import mcap_ros2
 from recorders.mcap_formats import DEFAULT_LOG_ENCODING, LOG_ENCODINGS
@@ -164,15 +165,17 @@ def write_log(
             w.write("/task_description", "std_msgs.String", origin, {"data": record.command})
         w.write("/lcil/command", "foxglove.Log", origin, _log(origin, record.command, "command"))
         t = 0
+        nominal = scene_camera(height, width)  # the object table's frame (lcil.scene.table_frame)
         for ep in record.episodes:
             t_ns = origin + t * frame_ns
+            boxes = move_table(ep.object_table, nominal, camera)  # drawn where the image shows them
             w.write("/lcil/subtask", "lcil.SubTask", t_ns, _subtask_message(ep))
             w.write("/lcil/subtask/text", "foxglove.Log", t_ns, _log(t_ns, ep.task, "subtask"))
             for k in range(ep.length):
                 t_ns = origin + t * frame_ns
                 # The boxes of the frame they annotate, at its time (readers that match
                 # annotations to frames by time find one per frame).
-                w.write("/camera/top/objects", "foxglove.ImageAnnotations", t_ns, _annotations(ep, t_ns))
+                w.write("/camera/top/objects", "foxglove.ImageAnnotations", t_ns, _annotations(ep, boxes, t_ns))
                 w.write(
                     "/robot",
                     "lcil.RobotFrame",
@@ -269,10 +272,11 @@ def _subtask_message(ep: EpisodeRecord) -> dict:
     }
 
 
-def _annotations(ep: EpisodeRecord, t_ns: int) -> dict:
+def _annotations(ep: EpisodeRecord, boxes: np.ndarray, t_ns: int) -> dict:
+    """The episode's object table ``boxes`` (in the image's coordinates) as outlines and labels."""
     h, w = ep.images.shape[1:3]
     points, texts = [], []
-    for slot, row in enumerate(ep.object_table):
+    for slot, row in enumerate(boxes):
         decoded = decode_class(row[0])
         if decoded is None:
             continue

@@ -152,6 +152,20 @@ def register(sub) -> None:
     rn.set_defaults(func=cmd_run)
 
 
+def _choose(listed: str, known, what: str) -> tuple[str, ...]:
+    """A comma-separated list of ``what`` names, each one of ``known`` (or a UsageError naming it)."""
+    names = tuple(listed.split(","))
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise UsageError(f"unknown {what} {unknown[0]!r}; choose from {', '.join(known)}")
+    return names
+
+
+def _check_sweep_scenes(scenes: int) -> None:
+    if scenes < 2:
+        raise UsageError(f"--scenes must be at least 2 (half sorting, half kitting); got {scenes}")
+
+
 def cmd_bench_perturb(args) -> int:
     """Every perturbation (and the unperturbed world) x runner, as ``lcil eval`` runs in
     ``<out>/<perturbation>/<runner>/``; finished cells are kept (the sweep resumes), and
@@ -170,12 +184,8 @@ def cmd_bench_perturb(args) -> int:
         raise UsageError("the lcil runners need --policy (a pretrained_model folder); or pass --runners expert,expert-recovery")
     if args.policy:
         require_checkpoint(args.policy, "--policy")
-    rows = tuple(args.perturbations.split(","))
-    unknown = [p for p in rows if p not in pt.ROWS]
-    if unknown:
-        raise UsageError(f"unknown perturbation {unknown[0]!r}; choose from {', '.join(pt.ROWS)}")
-    if args.scenes < 2:
-        raise UsageError(f"--scenes must be at least 2 (half sorting, half kitting); got {args.scenes}")
+    rows = _choose(args.perturbations, pt.ROWS, "perturbation")
+    _check_sweep_scenes(args.scenes)
     out = Path(args.out)
     for p in rows:
         for name in names:
@@ -207,20 +217,13 @@ def cmd_bench_worlds(args) -> int:
     from lcil.evaluation.perturb_table import same_controller
     from lcil.evaluation.run import evaluate
 
-    runners = tuple(args.runners.split(","))
-    unknown = [r for r in runners if r not in wt.RUNNERS]
-    if unknown:
-        raise UsageError(f"unknown runner {unknown[0]!r}; choose from {', '.join(wt.RUNNERS)}")
+    runners = _choose(args.runners, wt.RUNNERS, "runner")
     if "lcil" in runners:
         if not args.policy:
             raise UsageError("the lcil runner needs --policy (a pretrained_model folder); or pass --runners expert")
         require_checkpoint(args.policy, "--policy")
-    rows = tuple(args.worlds.split(","))
-    bad = [r for r in rows if r not in wt.ROWS]
-    if bad:
-        raise UsageError(f"unknown world row {bad[0]!r}; choose from {', '.join(wt.ROWS)}")
-    if args.scenes < 2:
-        raise UsageError(f"--scenes must be at least 2 (half sorting, half kitting); got {args.scenes}")
+    rows = _choose(args.worlds, wt.ROWS, "world row")
+    _check_sweep_scenes(args.scenes)
     detector = detector_choice(args)
     detector_name = "hue" if detector is True else str(detector)
     out = Path(args.out)

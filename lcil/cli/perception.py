@@ -75,12 +75,12 @@ def cmd_train_detector(args) -> int:
     recipe = DetectorRecipe(scenes=args.scenes, steps=args.steps, batch_size=args.batch_size, width=args.width,
                             workers=args.workers, seed=args.seed)
     if args.frames:
-        from lcil.training.detector import load_frames
+        from lcil.training.detector import check_frames
 
         if not Path(args.frames).is_file():
             raise UsageError(f"--frames {args.frames}: no such file")
         try:
-            load_frames(Path(args.frames), recipe)
+            check_frames(Path(args.frames), recipe)
         except (ValueError, KeyError, OSError) as exc:
             raise UsageError(f"--frames: {exc}") from exc
     folder = train_detector(recipe, out, progress=not args.quiet, frames=args.frames)

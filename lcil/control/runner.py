@@ -144,7 +144,7 @@ def _recovery(text: str, world: SimWorld, hooks: dict, restart: bool) -> Recover
                 continue
             c = box_centre(row)
             new = all(np.hypot(c[0] - p[0], c[1] - p[1]) > MISSED_SAME for p in before)
-            below = np.hypot(*(np.asarray(xy_from_pixels(*c, world.sim.calibration())) - hand)) < MISSED_HAND
+            below = np.hypot(*(np.asarray(xy_from_pixels(*c, world.sim.table_calibration())) - hand)) < MISSED_HAND
             if new and below and any(_box_distance(c, b) < MISSED_RADIUS for b in bins):
                 return True
         return False

@@ -165,8 +165,9 @@ class SimWorld:
         return float(self.sim.state()[7])
 
     def scene_objects(self) -> list[SceneObject]:
-        """The parser's view of the last look: type, colour, table position per object."""
-        return scene_objects(self.table, self.sim.calibration())
+        """The parser's view of the last look: type, colour, table position per object
+        (the table's boxes are the nominal camera's, :mod:`lcil.scene.table_frame`)."""
+        return scene_objects(self.table, self.sim.table_calibration())
 
 
 def scene_objects(table: np.ndarray, camera) -> list[SceneObject]:

@@ -16,8 +16,9 @@ import numpy as np
 from lcil.demos.rollout import DemoSettings, perform, plan_scene, record_command
 from lcil.evaluation.metrics import strict_json
 from lcil.evaluation.report import save_figure
-from lcil.perception.detector import ColorDetector, Detection
+from lcil.perception.detector import ColorDetector, Detection, table_of
 from lcil.perception.scoring import DetectionScore, table_rows
+from lcil.scene.object_table import SLOTS
 from lcil.scene.objects import COLOR_NAMES, OBJECT_TYPES
 from lcil.scene.sampler import SceneConfig, sample_scene
 from lcil.sim.table_top import CameraConfig, ObjectState, TableTop
@@ -62,7 +63,8 @@ def evaluate_pick_starts(scenes: int, first_seed: int = 0, split: str = "eval", 
         detector = ColorDetector(calibration=scene_camera(settings.camera.height, settings.camera.width, record.scene.world))
         for ep in record.episodes:
             if ep.action == "pick" and ep.subtask_index > 0 and ep.length:
-                found = [(d.class_id, d.bbox, d.point) for d in detector.detect(ep.images[0])]
+                # The recorded table is in the table's frame (the nominal camera's image).
+                found = [(d.class_id, d.bbox, d.point) for d in detector.table_detections(ep.images[0])]
                 score.add(table_rows(ep.object_table), found, ep.images.shape[1:3])
     return score
 
@@ -196,8 +198,8 @@ class Snapshot:
     command: str
     subtasks_done: list[str]
     image: np.ndarray
-    detections: list[Detection]
-    object_table: np.ndarray
+    detections: list[Detection]  # in slot order, in the image's coordinates
+    object_table: np.ndarray  # in the table's frame (the nominal camera's image)
     truth: list[ObjectState]  # the free objects (bins and cups outside bins)
 
 
@@ -213,7 +215,12 @@ def snapshot(seed: int, settings: DemoSettings, subtasks_done: int = 0, detector
     try:
         perform(sim, done)
         image = sim.render()
-        table, detections = scene_detector(detector, sim.calibration()).object_table(image)
+        # The detections as the image shows them (drawn on it), the table in its own
+        # frame (the nominal camera's: the two differ where the world moved the camera).
+        reader = scene_detector(detector, sim.calibration())
+        found = reader.detect(image)[:SLOTS]
+        table, order = table_of(reader.in_table_frame(found, *image.shape[:2]))
+        detections = [found[i] for i in order]
         truth = [o for _, o in sim.free_objects()]
     finally:
         sim.close()

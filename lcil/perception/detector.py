@@ -23,6 +23,7 @@ import numpy as np
 
 from lcil.scene.object_table import SLOTS, build_table
 from lcil.scene.objects import BIN_OUTER_HALF, BIN_SLOT_OFFSET, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, Coloured
+from lcil.scene.table_frame import move_box, move_points, same_camera
 
 # OpenCV hue (0-180) bands around the palette's rendered hues (measured: red 0,
 # orange 18, yellow 30, green 66, blue 113, purple 139); boundaries half-way.
@@ -66,9 +67,7 @@ class CalibratedDetector:
 
     def _camera(self, height: int, width: int):
         if self.calibration is None:
-            from lcil.sim.camera import top_camera
-
-            return top_camera(height, width)
+            return _nominal_camera(height, width)
         if (self.calibration.height, self.calibration.width) != (height, width):
             raise DetectorInputError(
                 f"image {height}x{width} does not match the camera's calibration "
@@ -76,11 +75,48 @@ class CalibratedDetector:
             )
         return self.calibration
 
+    def in_table_frame(self, detections: list[Detection], height: int, width: int) -> list[Detection]:
+        """``detections`` of a ``height`` x ``width`` image with their boxes and points in
+        the object table's frame, the nominal top camera's image
+        (:mod:`lcil.scene.table_frame`): unchanged under the nominal camera."""
+        seen_by, nominal = self._camera(height, width), _nominal_camera(height, width)
+        if same_camera(seen_by, nominal):
+            return list(detections)
+        return [in_frame(d, seen_by, nominal) for d in detections]
+
+    def table_detections(self, image: np.ndarray) -> list[Detection]:
+        """:meth:`detect`'s objects in the table's frame (:meth:`in_table_frame`)."""
+        return self.in_table_frame(self.detect(image), *image.shape[:2])
+
     def object_table(self, image: np.ndarray) -> tuple[np.ndarray, list[Detection]]:
-        """The (6, 7) object table and the detections in slot order."""
-        detections = self.detect(image)[:SLOTS]
-        table, order = build_table([d.class_id for d in detections], [d.bbox for d in detections], [d.point for d in detections])
+        """The (6, 7) object table and the detections in slot order, both in the table's
+        frame (:meth:`in_table_frame`)."""
+        detections = self.table_detections(image)[:SLOTS]
+        table, order = table_of(detections)
         return table, [detections[i] for i in order]
+
+
+def table_of(detections: list[Detection]) -> tuple[np.ndarray, list[int]]:
+    """The object table of at most ``SLOTS`` detections, and the detection in each slot."""
+    return build_table([d.class_id for d in detections], [d.bbox for d in detections], [d.point for d in detections])
+
+
+def _nominal_camera(height: int, width: int):
+    from lcil.sim.camera import top_camera
+
+    return top_camera(height, width)
+
+
+def in_frame(d: Detection, source, target) -> Detection:
+    """Detection ``d`` of ``source``'s image as ``target`` would see it: its box through
+    the plane at half its height, a cup's point its box's centre, a bin's point (a slot
+    on the table) through the table's plane."""
+    bbox = move_box(d.bbox, d.type, source, target)
+    if d.type == "cup":
+        point = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
+    else:
+        point = tuple(float(v) for v in move_points([d.point], 0.0, source, target)[0])
+    return Detection(d.type, d.color, bbox, d.pixels, point)
 
 
 class ColorDetector(CalibratedDetector):

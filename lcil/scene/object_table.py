@@ -1,7 +1,9 @@
 """The object table F (thesis 3.2.1): C zero-padded slots of [class, x1, y1, x2, y2, px, py].
 
 Boxes and points are normalised to [0, 1] image coordinates (x to the right, y
-down). The thesis's slot is class + box; lcil adds the object's *action point*
+down) of the top camera at its nominal pose: where a world moves the camera, what it
+saw is taken there (:mod:`lcil.scene.table_frame`), so a table means the same place on
+the table in every world. The thesis's slot is class + box; lcil adds the object's *action point*
 (px, py): where the gripper acts on it. For a cup that is its centre; for a bin it
 is the free slot the next cup goes into. The thesis judged a place by the gripper
 being over the bin; lcil judges that the cup stands in the bin, and which of a

@@ -137,6 +137,7 @@ class TableTop:
         self._tcp_site = int(bind(self.arm.tcp).element_id)
         self._pad_geoms = set(np.array(bind(self.arm.pads).element_id).ravel().tolist())
         self._cam_id = int(bind(self.arena.top_camera).element_id)
+        self._moved: bool | None = None  # whether the world moved the camera (the table's frame is the nominal one)
         self._view_ids = {name: int(bind(camera).element_id) for name, camera in view_cameras.items()}
         self._body_ids = {
             i: self._root_body_id(e) for i, e in {**self._cup_entities, **self._bin_entities}.items()
@@ -223,6 +224,21 @@ class TableTop:
 
         return scene_camera(self.camera.height, self.camera.width, self.scene.world)
 
+    def table_calibration(self):
+        """The camera the object table's boxes and points are in: the top camera at its
+        nominal pose (:mod:`lcil.scene.table_frame`), whatever this world did to it."""
+        from lcil.sim.camera import top_camera
+
+        return top_camera(self.camera.height, self.camera.width)
+
+    @property
+    def _camera_moved(self) -> bool:
+        if self._moved is None:
+            from lcil.scene.table_frame import same_camera
+
+            self._moved = not same_camera(self.calibration(), self.table_calibration())
+        return self._moved
+
     def segmentation(self) -> np.ndarray:
         """What each pixel of :meth:`render` shows, (height, width) int16: scene object i
         as i (cups and bins), distractor k as -2 - k, anything else (table, arm) -1.
@@ -277,8 +293,12 @@ class TableTop:
                 touching.add(g1)
         return touching
 
-    def project(self, points: np.ndarray) -> np.ndarray:
-        """World points (N, 3) -> image coordinates (N, 2) as (column, row) pixels."""
+    def project(self, points: np.ndarray, table_frame: bool = False) -> np.ndarray:
+        """World points (N, 3) -> image coordinates (N, 2) as (column, row) pixels: of the
+        image rendered, or (``table_frame``) of the nominal camera's, the object table's
+        frame (:mod:`lcil.scene.table_frame`; the same where the camera has not moved)."""
+        if table_frame and self._camera_moved:
+            return self.table_calibration().project(points)
         cam_pos = self.data.cam_xpos[self._cam_id]
         cam_rot = self.data.cam_xmat[self._cam_id].reshape(3, 3)
         local = (points - cam_pos) @ cam_rot  # camera frame; it looks along -z
@@ -288,10 +308,11 @@ class TableTop:
         row = 0.5 * self.camera.height - f * local[:, 1] / depth
         return np.stack([col, row], axis=1)
 
-    def project_bbox(self, obj_type: str, pos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
-        """Tight box around the object's projected outline, normalised to [0, 1]."""
+    def project_bbox(self, obj_type: str, pos: np.ndarray, xmat: np.ndarray, table_frame: bool = False) -> np.ndarray:
+        """Tight box around the object's projected outline, normalised to [0, 1] (in the
+        table's frame with ``table_frame``, as :meth:`project`)."""
         points = _outline(obj_type) @ xmat.T + pos
-        pix = self.project(points)
+        pix = self.project(points, table_frame)
         size = np.array([self.camera.width, self.camera.height], dtype=float)
         lo = np.clip(pix.min(axis=0) / size, 0.0, 1.0)
         hi = np.clip(pix.max(axis=0) / size, 0.0, 1.0)
@@ -302,8 +323,9 @@ class TableTop:
     def object_table(self) -> tuple[np.ndarray, list[int]]:
         """The object table F from ground truth, and the scene object of each filled slot."""
         free = self.free_objects()
+        boxes = [self.project_bbox(o.spec.type, o.position, o.xmat, table_frame=True) for _, o in free]
         table, order = build_table(
-            [o.spec.class_id for _, o in free], [o.bbox for _, o in free], [self.action_point(i) for i, _ in free]
+            [o.spec.class_id for _, o in free], boxes, [self.action_point(i, table_frame=True) for i, _ in free]
         )
         return table, [free[k][0] for k in order]
 
@@ -320,15 +342,17 @@ class TableTop:
                 free.append((math.hypot(x, y), slot))
         return min(free)[1] if free else None
 
-    def action_point(self, index: int) -> np.ndarray:
-        """Where the gripper acts on an object, in normalised image coordinates: a cup's
-        box centre; the table-level centre of a bin's next free slot (its centre if full)."""
+    def action_point(self, index: int, table_frame: bool = False) -> np.ndarray:
+        """Where the gripper acts on an object, in normalised image coordinates (of the
+        table's frame with ``table_frame``): a cup's box centre; the table-level centre
+        of a bin's next free slot (its centre if full)."""
         o = self.object_state(index)
         if o.spec.type == "cup":
-            return np.array([(o.bbox[0] + o.bbox[2]) / 2, (o.bbox[1] + o.bbox[3]) / 2])
+            box = self.project_bbox(o.spec.type, o.position, o.xmat, table_frame) if table_frame else o.bbox
+            return np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
         slot = self.free_slot(index)
         x, y = o.spec.bin_slot_xy(slot) if slot is not None else (o.spec.x, o.spec.y)
-        col, row = self.project(np.array([[x, y, 0.0]]))[0]
+        col, row = self.project(np.array([[x, y, 0.0]]), table_frame)[0]
         return np.array([col / self.camera.width, row / self.camera.height])
 
     # -- moving objects (perturbations: lcil.sim.perturb) -----------------------------

@@ -9,8 +9,8 @@ when recovery is on). Distractors, the table and the arm are background. Images 
 stored at the network's input size (the camera image shrunk by its scale).
 
 The network trains on crops, half of them centred on an object or a distractor (most
-of a frame is table), with the frame's brightness and colour balance jittered a little
-(lights the training split never draws). The loss is class-weighted cross-entropy
+of a frame is table), with the frame's brightness, colour temperature and colour
+balance jittered as far as the lights the training split never draws (dimmer, warmer). The loss is class-weighted cross-entropy
 (objects are a few per cent of the pixels) with distractor pixels weighted as the hard
 negatives they are: a red ball must not read as a red cup. Adam with a one-cycle
 schedule; weights go to ``<out>/detector.pt`` beside ``detector.json``, outside git
@@ -131,21 +131,31 @@ def _seeded_frames(job):
     return job[0], _scene_frames(job)
 
 
+def _render_key(recipe: DetectorRecipe) -> dict:
+    """The settings frames are rendered for: frames saved under other ones do not serve."""
+    return {f: getattr(recipe, f) for f in RENDER_FIELDS}
+
+
 def save_frames(path: Path, images: np.ndarray, labels: np.ndarray, recipe: DetectorRecipe) -> None:
-    key = json.dumps({f: getattr(recipe, f) for f in RENDER_FIELDS}, sort_keys=True)
-    np.savez(path, images=images, labels=labels, key=np.array(key))
+    np.savez(path, images=images, labels=labels, key=np.array(json.dumps(_render_key(recipe), sort_keys=True)))
+
+
+def check_frames(path: Path, recipe: DetectorRecipe) -> None:
+    """A ValueError naming what differs when ``path`` holds frames rendered for other
+    settings (reads only the stored key, not the frames)."""
+    with np.load(path) as saved:
+        key = json.loads(str(saved["key"]))
+    differ = {f: (key.get(f), v) for f, v in _render_key(recipe).items() if key.get(f) != v}
+    if differ:
+        raise ValueError(f"{path} was rendered for other settings: " +
+                         ", ".join(f"{f} {a} (wanted {b})" for f, (a, b) in differ.items()))
 
 
 def load_frames(path: Path, recipe: DetectorRecipe) -> tuple[np.ndarray, np.ndarray]:
     """Frames rendered before for the same scenes and image size (or a ValueError naming
     what differs)."""
+    check_frames(path, recipe)
     with np.load(path) as saved:
-        key = json.loads(str(saved["key"]))
-        wanted = {f: getattr(recipe, f) for f in RENDER_FIELDS}
-        differ = {f: (key.get(f), v) for f, v in wanted.items() if key.get(f) != v}
-        if differ:
-            raise ValueError(f"{path} was rendered for other settings: " +
-                             ", ".join(f"{f} {a} (wanted {b})" for f, (a, b) in differ.items()))
         return saved["images"], saved["labels"]
 
 
@@ -177,12 +187,17 @@ def _crops(images, labels, size: int, batch: int, rng, focus: float = 0.0):
 
 
 def _photometric(x, rng):
-    """Each crop's brightness (x0.75-1.25) and colour balance (x0.92-1.08 per channel)
-    jittered, on inputs in [-1, 1]."""
+    """Each crop's brightness (x0.6-1.3), colour temperature and colour balance
+    (x0.92-1.08 per channel) jittered, on inputs in [-1, 1]. The temperature gain
+    (red x(1 + 0.25 t), blue x(1 - 0.35 t), t in [-1, 1]) reaches past the training
+    lights' colours, as far as a 3,000 K lamp shifts them: the held-out lights are
+    warmer and dimmer than any the training scenes draw."""
     import torch
 
     n = x.shape[0]
-    gain = rng.uniform(0.75, 1.25, size=(n, 1)) * rng.uniform(0.92, 1.08, size=(n, 3))
+    t = rng.uniform(-1.0, 1.0, size=n)
+    temperature = np.stack([1 + 0.25 * t, np.ones(n), 1 - 0.35 * t], axis=1)
+    gain = rng.uniform(0.6, 1.3, size=(n, 1)) * rng.uniform(0.92, 1.08, size=(n, 3)) * temperature
     gain = torch.from_numpy(gain.astype(np.float32))[:, :, None, None]
     return ((x + 1.0) * gain - 1.0).clamp(-1.0, 1.0)
 
@@ -206,7 +221,7 @@ def _recolour_distractors(x, hard, rng, share: float):
         turn = np.eye(3) * np.cos(angle) + np.sin(angle) * cross + (1 - np.cos(angle)) * np.outer(axis, axis)
         rgb = (x[k] + 1.0) / 2.0  # (3, h, w) in [0, 1]
         grey = rgb.mean(0, keepdim=True)
-        turned = torch.einsum("ij,jhw->ihw", torch.from_numpy((turn * 1.0).astype(np.float32)), rgb - grey)
+        turned = torch.einsum("ij,jhw->ihw", torch.from_numpy(turn.astype(np.float32)), rgb - grey)
         turned = (grey + turned * float(rng.uniform(0.6, 1.4))).clamp(0.0, 1.0) * 2.0 - 1.0
         mask = hard[k][None].expand_as(turned)
         x[k] = torch.where(mask, turned, x[k])
