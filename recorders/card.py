@@ -312,6 +312,9 @@ def _robot_section(context: dict) -> list[str]:
         "- The camera looks straight down from 1.4 m above the table point (0.5, 0) m in the robot's base frame "
         "(image up = +x, away from the robot; image right = -y), 24.2 degrees vertical field of view. Each "
         "episode's intrinsics (K, no distortion) and camera pose in the base frame (OpenCV camera axes) are in "
-        "`meta/calibration.json`, keyed by camera feature and episode index.",
+        "`meta/calibration.json`, keyed by camera feature and episode index; an extra view's entry (`--cameras`) "
+        "gives the front camera's fixed pose in the base frame and the wrist camera's pose in the frame of the "
+        "`panda_hand` body it moves with (`hand_from_camera`). The object table's boxes are in the image of the "
+        "top camera at its nominal pose, in every world.",
         "",
     ]

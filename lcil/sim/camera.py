@@ -78,11 +78,22 @@ def _arena_camera() -> tuple[np.ndarray, np.ndarray, float]:
     if element is None:
         raise ValueError(f"{ARENA} has no camera named {CAMERA_NAME!r}")
     position = np.array([float(v) for v in element.get("pos").split()])
-    x_axis, y_axis = np.array([float(v) for v in element.get("xyaxes").split()]).reshape(2, 3)
-    x_axis /= np.linalg.norm(x_axis)
-    y_axis -= x_axis * (x_axis @ y_axis)  # as MuJoCo does: y made orthogonal to x
-    y_axis /= np.linalg.norm(y_axis)
-    return position, np.stack([x_axis, y_axis, np.cross(x_axis, y_axis)], axis=1), float(element.get("fovy"))
+    xyaxes = np.array([float(v) for v in element.get("xyaxes").split()])
+    return position, mujoco_axes(xyaxes), float(element.get("fovy"))
+
+
+def mujoco_axes(xyaxes) -> np.ndarray:
+    """A camera's MuJoCo axes (columns x, y, z) from its MJCF ``xyaxes``."""
+    x_axis, y_axis = np.array(xyaxes, dtype=float).reshape(2, 3)
+    x_axis = x_axis / np.linalg.norm(x_axis)
+    y_axis = y_axis - x_axis * (x_axis @ y_axis)  # as MuJoCo does: y made orthogonal to x
+    y_axis = y_axis / np.linalg.norm(y_axis)
+    return np.stack([x_axis, y_axis, np.cross(x_axis, y_axis)], axis=1)
+
+
+def opencv_calibration(width: int, height: int, fovy_deg: float, position, xyaxes) -> Calibration:
+    """The calibration of an MJCF camera at ``position`` with ``xyaxes`` (in its parent's frame)."""
+    return Calibration(width, height, float(fovy_deg), np.asarray(position, dtype=float), mujoco_axes(xyaxes) @ _MUJOCO_TO_OPENCV)
 
 
 def nominal_pose() -> tuple[np.ndarray, np.ndarray]:

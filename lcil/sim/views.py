@@ -62,3 +62,15 @@ def add_views(arena, arm, names) -> dict[str, object]:
             cameras[name] = arena.mjcf_model.worldbody.add("camera", name="front", pos=FRONT_POS, xyaxes=xyaxes,
                                                           fovy=FRONT_FOVY)
     return cameras
+
+
+def view_calibration(name: str, height: int, width: int):
+    """The view's pinhole calibration (:class:`lcil.sim.camera.Calibration`): the front
+    camera's pose in the robot's base frame; the wrist camera's in the frame of the
+    hand it is mounted on (``panda_hand``), since it moves with it."""
+    from lcil.sim.camera import opencv_calibration
+
+    check_views([name])
+    if name == "wrist":
+        return opencv_calibration(width, height, WRIST_FOVY, WRIST_POS, look_at(WRIST_POS, WRIST_LOOKS_AT, np.array([0.0, 1.0, 0.0])))
+    return opencv_calibration(width, height, FRONT_FOVY, FRONT_POS, look_at(FRONT_POS, FRONT_LOOKS_AT, np.array([0.0, 1.0, 0.0])))

@@ -4,8 +4,10 @@ through ``lcil convert``; the top camera's frames do not change with them."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +17,7 @@ from lcil.demos.rollout import DemoSettings, plan_scene
 from lcil.scene.objects import SceneError
 from lcil.sim.expert import ScriptedExpert
 from lcil.sim.table_top import CameraConfig, TableTop
+from lcil.sim.views import view_calibration
 from recorders.mcap_log import log_path, read_log
 
 LCIL = str(Path(sys.executable).with_name("lcil"))
@@ -41,6 +44,7 @@ def test_the_wrist_camera_rides_on_the_hand_and_the_top_view_is_unchanged():
         for action in ScriptedExpert(sim).plan(subtasks[0]).actions[:15]:  # the hand moves to its cup
             sim.step(action)
         assert np.abs(sim.render("wrist").astype(int) - first["wrist"]).mean() > 5  # the view moved with the hand
+        _assert_calibrations_are_the_simulators(sim)
         with pytest.raises(ValueError, match="built without the 'wrist' camera"):
             plain.render("wrist")
     finally:
@@ -48,6 +52,24 @@ def test_the_wrist_camera_rides_on_the_hand_and_the_top_view_is_unchanged():
         sim.close()
     with pytest.raises(SceneError, match="unknown camera view 'side'"):
         DemoSettings(cameras=("side",))
+
+
+def _assert_calibrations_are_the_simulators(sim: TableTop) -> None:
+    """The views' calibrations put a table point where MuJoCo's cameras see it: the front
+    camera's pose in the base frame, the wrist camera's composed with the hand's pose."""
+    points = np.array([[0.45, -0.1, 0.0], [0.55, 0.12, 0.05]])
+    for view in ("front", "wrist"):
+        cal = view_calibration(view, sim.camera.height, sim.camera.width)
+        cam = sim._view_ids[view]
+        if view == "wrist":
+            body = sim.model.cam_bodyid[cam]
+            assert sim.model.body(body).name.endswith("panda_hand")
+            hand_rot, hand_pos = sim.data.xmat[body].reshape(3, 3), sim.data.xpos[body]
+            cal = replace(cal, position=hand_rot @ cal.position + hand_pos, rotation=hand_rot @ cal.rotation)
+        local = (points - sim.data.cam_xpos[cam]) @ sim.data.cam_xmat[cam].reshape(3, 3)  # MuJoCo: looks along -z
+        f = cal.focal
+        mujoco_px = np.stack([cal.width / 2 + f * local[:, 0] / -local[:, 2], cal.height / 2 - f * local[:, 1] / -local[:, 2]], 1)
+        assert np.allclose(cal.project(points), mujoco_px, atol=1e-6), view
 
 
 def test_recorded_views_are_video_features_and_log_channels_that_convert_back(tmp_path):
@@ -60,6 +82,12 @@ def test_recorded_views_are_video_features_and_log_channels_that_convert_back(tm
     frame = data[5]
     assert all(tuple(frame[k].shape) == (3, 64, 80) for k in ("observation.images.top", *VIEWS))
     assert "observation.images.wrist" in (out / "README.md").read_text()  # the card documents the view
+    calibration = json.loads((out / "meta" / "calibration.json").read_text())["cameras"]
+    assert calibration["observation.images.front"]["0"]["base_from_camera"] == view_calibration("front", 64, 80).to_dict()["base_from_camera"]
+    wrist = calibration["observation.images.wrist"]["0"]
+    assert wrist["mounted_on"] == "panda_hand" and "base_from_camera" not in wrist
+    assert wrist["hand_from_camera"] == view_calibration("wrist", 64, 80).to_dict()["base_from_camera"]
+    assert calibration["observation.images.top"]["0"]["base_from_camera"] != wrist["hand_from_camera"]
 
     record, settings = read_log(log_path(out.with_name("views.mcap"), 0))
     assert settings["cameras"] == ["wrist", "front"]
