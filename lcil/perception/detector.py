@@ -23,7 +23,7 @@ import numpy as np
 
 from lcil.scene.object_table import SLOTS, build_table
 from lcil.scene.objects import BIN_OUTER_HALF, BIN_SLOT_OFFSET, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, Coloured
-from lcil.scene.table_frame import move_box, move_points, same_camera
+from lcil.scene.table_frame import move_object, same_camera
 
 # OpenCV hue (0-180) bands around the palette's rendered hues (measured: red 0,
 # orange 18, yellow 30, green 66, blue 113, purple 139); boundaries half-way.
@@ -108,14 +108,9 @@ def _nominal_camera(height: int, width: int):
 
 
 def in_frame(d: Detection, source, target) -> Detection:
-    """Detection ``d`` of ``source``'s image as ``target`` would see it: its box through
-    the plane at half its height, a cup's point its box's centre, a bin's point (a slot
-    on the table) through the table's plane."""
-    bbox = move_box(d.bbox, d.type, source, target)
-    if d.type == "cup":
-        point = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
-    else:
-        point = tuple(float(v) for v in move_points([d.point], 0.0, source, target)[0])
+    """Detection ``d`` of ``source``'s image as ``target`` would see it
+    (:func:`lcil.scene.table_frame.move_object`)."""
+    bbox, point = move_object(d.bbox, d.point, d.type, source, target)
     return Detection(d.type, d.color, bbox, d.pixels, point)
 
 

@@ -54,21 +54,25 @@ def move_box(bbox: Sequence[float], obj_type: str, source, target) -> tuple[floa
     return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
+def move_object(bbox: Sequence[float], point: Sequence[float], obj_type: str, source, target):
+    """An object's box and action point in ``source``'s image -> in ``target``'s: the box
+    as :func:`move_box`, a cup's point its new box's centre, a bin's point (a slot on the
+    table) through the table's plane."""
+    box = move_box(bbox, obj_type, source, target)
+    if obj_type == "cup":
+        return box, ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2)
+    return box, tuple(float(v) for v in move_points([point], 0.0, source, target)[0])
+
+
 def move_table(table: np.ndarray, source, target) -> np.ndarray:
-    """An object table (SLOTS, 7) in ``source``'s image -> in ``target``'s: boxes as
-    :func:`move_box`, a cup's point its new box's centre, a bin's point through the
-    table plane (its slot is on the table). Empty slots stay empty."""
+    """An object table (SLOTS, 7) in ``source``'s image -> in ``target``'s, each row as
+    :func:`move_object`. Empty slots stay empty."""
     out = np.asarray(table, dtype=np.float32).copy()
     if same_camera(source, target):
         return out
     for row in out:
         decoded = decode_class(row[0])
-        if decoded is None:
-            continue
-        obj_type = decoded[0]
-        row[1:5] = move_box(row[1:5], obj_type, source, target)
-        if obj_type == "cup":
-            row[5:7] = ((row[1] + row[3]) / 2, (row[2] + row[4]) / 2)
-        else:
-            row[5:7] = move_points(row[5:7], 0.0, source, target)[0]
+        if decoded is not None:
+            box, point = move_object(row[1:5], row[5:7], decoded[0], source, target)
+            row[1:5], row[5:7] = box, point
     return out
