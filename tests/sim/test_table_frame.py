@@ -150,3 +150,20 @@ def test_the_logs_boxes_are_drawn_where_the_moved_image_shows_the_objects(tmp_pa
     centre = lambda b: np.array([(b[0] + b[2]) / 2, (b[1] + b[3]) / 2])  # noqa: E731
     for box in truth:
         assert min(np.abs(centre(box) - centre(d)).max() for d in drawn) < 0.5  # pixels
+
+
+def test_a_varied_recording_gives_the_policy_what_the_thesis_world_does():
+    """An axis changes how a scene looks, never its layout or the expert's motion, and the
+    table no longer moves with the camera: every column the policy reads is the thesis
+    world's, bit for bit (so 2,000 varied episodes train the thesis world's checkpoint)."""
+    camera = CameraConfig(96, 128)
+    for seed in (0, 3):
+        varied = record_command(seed, DemoSettings(scene=SceneConfig(world=WorldConfig.preset("varied")), camera=camera))
+        thesis = record_command(seed, DemoSettings(camera=camera))
+        assert varied.scene.world.camera is not None and varied.command == thesis.command
+        assert len(varied.episodes) == len(thesis.episodes) > 0
+        for a, b in zip(varied.episodes, thesis.episodes):
+            assert np.array_equal(a.object_table, b.object_table)
+            assert np.array_equal(a.states, b.states) and np.array_equal(a.actions, b.actions)
+            assert a.target_slot == b.target_slot and np.array_equal(a.target_mask, b.target_mask)
+            assert not np.array_equal(a.images, b.images)
