@@ -16,6 +16,7 @@ from pathlib import Path
 from lcil.scene.world import WorldSpec
 from lcil.sim.camera import scene_camera
 from lcil.sim.views import VIEWS, view_calibration
+from recorders.lerobot_sink import view_key
 from recorders.world_meta import episode_worlds
 
 CALIBRATION_FILE = "meta/calibration.json"
@@ -25,14 +26,15 @@ def calibration(info: dict, worlds: list[dict | None] | None = None) -> dict:
     """The calibration document for a dataset with LeRobot metadata ``info`` and
     per-episode worlds ``worlds`` (None: every episode in the thesis world)."""
     cameras = {}
+    views = {view_key(v): v for v in VIEWS}
     episodes = int(info["total_episodes"])
     worlds = worlds or [None] * episodes
     for key, feature in info["features"].items():
         if feature["dtype"] not in ("video", "image"):
             continue
         height, width = int(feature["shape"][0]), int(feature["shape"][1])
-        view = key.rsplit(".", 1)[-1]
-        if view in VIEWS:  # an extra view: the same mount in every world
+        view = views.get(key)
+        if view is not None:  # an extra view: the same mount in every world
             entry = view_calibration(view, height, width).to_dict()
             if view == "wrist":
                 pose = entry.pop("base_from_camera")

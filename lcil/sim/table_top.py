@@ -8,6 +8,7 @@ counts as success is judged from that ground truth in :mod:`lcil.sim.checks`.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -137,7 +138,6 @@ class TableTop:
         self._tcp_site = int(bind(self.arm.tcp).element_id)
         self._pad_geoms = set(np.array(bind(self.arm.pads).element_id).ravel().tolist())
         self._cam_id = int(bind(self.arena.top_camera).element_id)
-        self._moved: bool | None = None  # whether the world moved the camera (the table's frame is the nominal one)
         self._view_ids = {name: int(bind(camera).element_id) for name, camera in view_cameras.items()}
         self._body_ids = {
             i: self._root_body_id(e) for i, e in {**self._cup_entities, **self._bin_entities}.items()
@@ -231,13 +231,12 @@ class TableTop:
 
         return top_camera(self.camera.height, self.camera.width)
 
-    @property
+    @functools.cached_property
     def _camera_moved(self) -> bool:
-        if self._moved is None:
-            from lcil.scene.table_frame import same_camera
+        """Whether the world moved the camera (then the table's frame is not the image's)."""
+        from lcil.scene.table_frame import same_camera
 
-            self._moved = not same_camera(self.calibration(), self.table_calibration())
-        return self._moved
+        return not same_camera(self.calibration(), self.table_calibration())
 
     def segmentation(self) -> np.ndarray:
         """What each pixel of :meth:`render` shows, (height, width) int16: scene object i

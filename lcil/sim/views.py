@@ -48,19 +48,22 @@ def check_views(names) -> tuple[str, ...]:
     return names
 
 
+def _mount(name: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """The view's position, MJCF ``xyaxes`` and vertical field of view, in the frame it
+    is mounted in (the hand for the wrist camera, the world for the front one)."""
+    position, target, fovy = (WRIST_POS, WRIST_LOOKS_AT, WRIST_FOVY) if name == "wrist" else (FRONT_POS, FRONT_LOOKS_AT, FRONT_FOVY)
+    return position, look_at(position, target, np.array([0.0, 1.0, 0.0])), fovy
+
+
 def add_views(arena, arm, names) -> dict[str, object]:
     """Add the cameras ``names`` to the arena (front) and the hand (wrist); their MJCF
     elements by name."""
     cameras = {}
     for name in check_views(names):
-        if name == "wrist":
-            hand = arm.tcp.parent  # the panda_hand body: the camera moves with the hand
-            xyaxes = look_at(WRIST_POS, WRIST_LOOKS_AT, np.array([0.0, 1.0, 0.0]))
-            cameras[name] = hand.add("camera", name="wrist", pos=WRIST_POS, xyaxes=xyaxes, fovy=WRIST_FOVY)
-        else:
-            xyaxes = look_at(FRONT_POS, FRONT_LOOKS_AT, np.array([0.0, 1.0, 0.0]))
-            cameras[name] = arena.mjcf_model.worldbody.add("camera", name="front", pos=FRONT_POS, xyaxes=xyaxes,
-                                                          fovy=FRONT_FOVY)
+        position, xyaxes, fovy = _mount(name)
+        # The wrist camera hangs on the panda_hand body, so it moves with the hand.
+        parent = arm.tcp.parent if name == "wrist" else arena.mjcf_model.worldbody
+        cameras[name] = parent.add("camera", name=name, pos=position, xyaxes=xyaxes, fovy=fovy)
     return cameras
 
 
@@ -71,6 +74,5 @@ def view_calibration(name: str, height: int, width: int):
     from lcil.sim.camera import opencv_calibration
 
     check_views([name])
-    if name == "wrist":
-        return opencv_calibration(width, height, WRIST_FOVY, WRIST_POS, look_at(WRIST_POS, WRIST_LOOKS_AT, np.array([0.0, 1.0, 0.0])))
-    return opencv_calibration(width, height, FRONT_FOVY, FRONT_POS, look_at(FRONT_POS, FRONT_LOOKS_AT, np.array([0.0, 1.0, 0.0])))
+    position, xyaxes, fovy = _mount(name)
+    return opencv_calibration(width, height, fovy, position, xyaxes)
