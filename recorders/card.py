@@ -280,7 +280,8 @@ def _world_lines(scenes: list[dict]) -> list[str]:
             "- A varied world draws, per scene seed: the key light's direction, intensity and colour temperature and "
             "whether it casts shadows (lighting); the table's colour and texture (table); a jitter of the camera's "
             "pose (camera); 1-3 distractors no command names, fixed to the table (clutter); and on every axis a "
-            "shade of each object's colour inside its colour name. Layouts and commands are the thesis world's.",
+            "shade of each object's colour inside its colour name. Under these axes layouts and commands are the "
+            "thesis world's.",
             "- Each episode's world (the values drawn, and under `unseen` which were held-out values) is in "
             "`meta/world.json`, keyed by episode index (null: a thesis-world episode); its camera pose is in "
             "`meta/calibration.json`. Training scenes never draw the held-out values; evaluation scenes draw each "
@@ -288,7 +289,29 @@ def _world_lines(scenes: list[dict]) -> list[str]:
             + "; ".join(f"{axis} {', '.join(f'{k} {v[0]} / {v[1]}' for k, v in params.items() if isinstance(v, tuple))}"
                         for axis, params in values.items()) + ".",
         ]
+    if any("shapes" in axes for _, axes in worlds):
+        lines.append(_shapes_line())
     return lines
+
+
+def _shapes_line() -> str:
+    """The shapes axis's objects, their sizes and where each episode's are."""
+    from lcil.scene.objects import SHAPES
+
+    def cm(v: float) -> str:
+        return f"{100 * v:.1f}"
+
+    sizes = "; ".join(
+        f"{t} {size} " + (f"{cm(2 * s.half_x)} cm across" if s.round else f"{cm(2 * s.half_y)} x {cm(2 * s.half_x)} cm")
+        + (f", {cm(s.height)} cm tall" if t != "bin" else f" ({cm(2 * s.inner_half)} cm inside)")
+        for (t, size), s in SHAPES.items()
+    )
+    return ("- The shapes axis puts other objects on the table, each at a random yaw, and draws the layout for them "
+            f"(counts and colours as the thesis world's): {sizes}. The thesis world's cup is the large cup and its "
+            "bin the small bin. A block is grasped across its short side. Commands name each type by its noun and a "
+            "size where a scene holds a type in both sizes (\"put all the large blocks in the red bin\"). Each "
+            "object's type, colour, size class and yaw are in the command's MCAP log (`/lcil/scene`); the object "
+            "table's class ids 13-24 are blocks and cylinders.")
 
 
 def _robot_section(context: dict) -> list[str]:

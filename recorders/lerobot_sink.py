@@ -67,8 +67,8 @@ FEATURE_DOCS = {
     "observation.environment_state": (
         "Object table F: 6 zero-padded slots of [class, x1, y1, x2, y2, px, py], boxes and points normalised "
         "to the image of the top camera at its nominal pose (x right, y down; a world that moves the camera has "
-        "its view taken there, so a slot means the same place on the table in every world); (px, py) is the action point: a cup's centre, a bin's next free slot. Class = 1 + 6 * type + colour, type 0 cup / 1 bin, colours red, orange, "
-        "yellow, green, blue, purple; 0 = empty slot. Bins and the cups outside bins (a cup put away is "
+        "its view taken there, so a slot means the same place on the table in every world); (px, py) is the action point: a cup's centre, a bin's next free slot. Class = 1 + 6 * type + colour, type 0 cup / 1 bin / 2 block / 3 cylinder (the last two on the "
+        "shapes axis), colours red, orange, yellow, green, blue, purple; 0 = empty slot. Bins and the graspables outside bins (a cup put away is "
         "part of its bin), from simulator ground truth at the start of the sub-task's pick (constant "
         "within an episode), slots sorted by class then position."
     ),

@@ -65,7 +65,7 @@ _FIELDS = {
     "foxglove_msgs/TextAnnotation[] texts",
     # lcil's own: the fields of the JSON schemas (recorders.mcap_schemas); a free-form
     # dict (the recording settings) is a JSON string, a missing value an empty one.
-    "lcil_msgs/SceneObject": "string type\nstring color\nfloat64 x\nfloat64 y\nfloat64 yaw",
+    "lcil_msgs/SceneObject": "string type\nstring color\nfloat64 x\nfloat64 y\nfloat64 yaw\nstring size",
     "lcil_msgs/SceneSpec": "int64 seed\nstring split\nlcil_msgs/SceneObject[] objects",
     "lcil_msgs/Scene": "lcil_msgs/SceneSpec scene\nstring command\nstring command_kind\nuint32 subtask_count\nuint32 fps\n"
     "string robot_type\nint64 timeline_origin_ns\nstring log_images\nstring settings_json\nstring[] command_paraphrases",

@@ -7,6 +7,8 @@ the ``lcil.*`` schemas carry what a dataset needs that Foxglove has no type for.
 
 from __future__ import annotations
 
+from lcil.scene.objects import OBJECT_TYPES, SIZES
+
 _TIME = {
     "type": "object",
     "title": "time",
@@ -120,11 +122,12 @@ SCHEMAS: dict[str, dict] = {
                         "items": {
                             "type": "object",
                             "properties": {
-                                "type": {"enum": ["cup", "bin"]},
+                                "type": {"enum": list(OBJECT_TYPES)},
                                 "color": {"type": "string"},
                                 "x": {"type": "number", "description": "metres"},
                                 "y": {"type": "number", "description": "metres"},
                                 "yaw": {"type": "number", "description": "radians"},
+                                "size": {"enum": list(SIZES), "description": "size class (lcil.scene.objects.SHAPES)"},
                             },
                         },
                     },

@@ -23,6 +23,11 @@ def cmd_eval(args) -> int:
         raise UsageError("--address needs --backend ray")
     if args.perturb and args.commands != "thesis":
         raise UsageError("--perturb runs on the thesis commands (--commands thesis)")
+    if world_config(args).shapes:
+        if args.commands != "thesis":
+            raise UsageError("--axis shapes runs the thesis commands (--commands thesis): the natural ones are drawn for cups")
+        if args.perturb:
+            raise UsageError("--perturb moves and adds cups: it runs in the thesis world and the look axes, not --axis shapes")
     metrics = evaluate(
         Path(args.out),
         scenes=args.scenes,
@@ -45,10 +50,26 @@ def cmd_eval(args) -> int:
 
 
 def detector_choice(args) -> bool | str:
-    """``--detector``: True for the hue detector, else a trained detector's folder (checked)."""
+    """``--detector``: True for the hue detector, False for the simulator's ground truth
+    ("truth": an oracle detector, every other module as usual), else a trained
+    detector's folder (checked)."""
+    shapes = hasattr(args, "world") and world_config(args).shapes  # bench worlds: its rows are the look axes
+    if args.detector == "truth":
+        return False
     if args.detector == "hue":
+        if shapes:
+            raise UsageError("the hue detector sees cups and bins only: --axis shapes takes --detector truth or a "
+                             "detector trained with the shapes (lcil train-detector --shapes SHARE)")
         return True
     require_detector(args.detector, "--detector")
+    if shapes:
+        import json
+
+        from lcil.perception.learned import CLASSES, CONFIG_FILE
+
+        if json.loads((Path(args.detector) / CONFIG_FILE).read_text()).get("classes") != CLASSES:
+            raise UsageError(f"--detector {args.detector} was trained on cups and bins only: --axis shapes needs one "
+                             "trained with the shapes (lcil train-detector --shapes SHARE) or --detector truth")
     return args.detector
 
 
@@ -63,10 +84,16 @@ def cmd_run(args) -> int:
 
     check_controller(args)
     world = world_config(args)
-    seed = args.seed if args.seed is not None else first_satisfying_seed(args.text)
-    scene = in_world(sample_scene(seed, split="eval"), world)
+    detector = detector_choice(args)
+    seed = args.seed if args.seed is not None else first_satisfying_seed(args.text, world)
+    if world.shapes:  # the axis's own objects
+        from lcil.scene.sampler import SceneConfig
+
+        scene = sample_scene(seed, SceneConfig(world=world), split="eval")
+    else:
+        scene = in_world(sample_scene(seed, split="eval"), world)
     controller = "expert" if args.expert else PolicyController(args.policy)
-    outcome = score_command(scene, args.text, controller, record=bool(args.video), visual=args.visual)
+    outcome = score_command(scene, args.text, controller, record=bool(args.video), visual=args.visual, detector=detector)
     print(strict_json({"seed": seed, "scene": scene.to_dict()["objects"], **outcome.to_dict()}, indent=2))
     if args.video:
         if write_video(outcome, Path(args.video)) is None:
@@ -76,15 +103,17 @@ def cmd_run(args) -> int:
     return 0 if outcome.completed else 1
 
 
-def first_satisfying_seed(text: str) -> int:
-    """The first evaluation scene whose objects the command fits (ground truth, no sim)."""
+def first_satisfying_seed(text: str, world=None) -> int:
+    """The first evaluation scene whose objects the command fits (ground truth, no sim);
+    the shapes axis's objects where ``world`` has it."""
     from lcil.language.grammar import CommandSyntaxError
     from lcil.language.parser import UnsatisfiableError, parse, spec_objects
-    from lcil.scene.sampler import sample_scene
+    from lcil.scene.sampler import SceneConfig, sample_scene
 
+    config = SceneConfig(world=world) if world is not None and world.shapes else None
     last = None
     for seed in range(RUN_SEED_SEARCH):
-        scene = sample_scene(seed, split="eval")
+        scene = sample_scene(seed, config, split="eval")
         try:
             parse(text, spec_objects(scene))
         except CommandSyntaxError as exc:  # no scene helps a command that does not parse
@@ -135,7 +164,8 @@ def register(sub) -> None:
     add_world_options(ev)
     ev.add_argument(
         "--detector", default="hue",
-        help="hue (the colour detector, default) or the folder of a detector trained with lcil train-detector",
+        help="hue (the colour detector, default), truth (the simulator's ground-truth tables: an oracle detector) "
+        "or the folder of a detector trained with lcil train-detector",
     )
     ev.add_argument("--backend", default="local", choices=("local", "ray"))
     ev.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
@@ -148,6 +178,7 @@ def register(sub) -> None:
     rn.add_argument("--expert", action="store_true")
     rn.add_argument("--video", default=None, help="write a rollout video (mp4) here")
     rn.add_argument("--visual", default="low", choices=("low", "full"), help="the Panda's visual model in the video")
+    rn.add_argument("--detector", default="hue", help="as for lcil eval: hue (default), truth, or a trained detector's folder")
     add_world_options(rn)
     rn.set_defaults(func=cmd_run)
 
@@ -225,7 +256,9 @@ def cmd_bench_worlds(args) -> int:
     rows = _choose(args.worlds, wt.ROWS, "world row")
     _check_sweep_scenes(args.scenes)
     detector = detector_choice(args)
-    detector_name = "hue" if detector is True else str(detector)
+    from lcil.perception.select import detector_name as name_of
+
+    detector_name = name_of(detector)
     out = Path(args.out)
     for row in rows:
         for r in runners:

@@ -72,8 +72,10 @@ def cmd_train_detector(args) -> int:
     for name in ("scenes", "steps", "batch_size"):
         if getattr(args, name) < 1:
             raise UsageError(f"--{name.replace('_', '-')} must be at least 1; got {getattr(args, name)}")
+    if not 0.0 <= args.shapes <= 0.8:
+        raise UsageError(f"--shapes is a share of the scenes in [0, 0.8] (a fifth are the thesis world's); got {args.shapes}")
     recipe = DetectorRecipe(scenes=args.scenes, steps=args.steps, batch_size=args.batch_size, width=args.width,
-                            workers=args.workers, seed=args.seed)
+                            workers=args.workers, seed=args.seed, shapes=args.shapes)
     if args.frames:
         from lcil.training.detector import check_frames
 
@@ -101,6 +103,9 @@ def register(sub) -> None:
     td.add_argument("--width", type=int, default=DetectorRecipe.width, help="channels of the network's first stage")
     td.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes rendering the images")
     td.add_argument("--seed", type=int, default=DetectorRecipe.seed)
+    td.add_argument("--shapes", type=float, default=DetectorRecipe.shapes,
+                    help="share of the scenes holding the shapes axis's objects, which the network then labels too "
+                    f"(default {DetectorRecipe.shapes}: cups and bins only; the shapes axis's detector: --shapes 0.3 --scenes 1400)")
     td.add_argument("--frames", default=None,
                     help="frames.npz rendered by an earlier run for the same --scenes (skips the rendering)")
     td.add_argument("--quiet", action="store_true")

@@ -95,7 +95,7 @@ class ExpertController:
         from lcil.sim import checks
         from lcil.sim.expert import ExpertError, ExpertStep
 
-        fits = checks.fitting_objects(self.sim, subtask.type, subtask.color)
+        fits = checks.fitting_objects(self.sim, subtask.type, subtask.color, getattr(subtask, "size", None))
         if not fits:
             # Nothing the words fit is left (a spurious detection asked for one pick too
             # many, or an earlier place knocked the cup away): the FSM records why.

@@ -45,7 +45,8 @@ def _classes(obj_type: str) -> tuple[int, ...]:
     return tuple(class_id(obj_type, c) for c in COLOR_NAMES)
 
 
-CUP_CLASSES, BIN_CLASSES = _classes("cup"), _classes("bin")
+# What a pick's tracking follows: every graspable type (the thesis's tables hold cups only).
+CUP_CLASSES, BIN_CLASSES = _classes("cup") + _classes("block") + _classes("cylinder"), _classes("bin")
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,7 @@ class RunStep:
     type: str
     color: str | None
     text: str
+    size: str | None = None  # the size class the words name ("the large block"), if any
 
 
 class Watcher(Protocol):
@@ -110,7 +112,7 @@ def run_command(
 
 
 def _step(s) -> RunStep:
-    return RunStep(s.action, s.type, s.color, s.text)
+    return RunStep(s.action, s.type, s.color, s.text, s.size)
 
 
 def sequence_growth(sequence: SequenceResult, steps: list[RunStep]) -> list[RunStep]:
@@ -126,7 +128,7 @@ def _recovery(text: str, world: SimWorld, hooks: dict, restart: bool) -> Recover
 
     def on_start(state: StateRecord, observation: dict) -> None:
         if state.subtask.action == "pick":
-            at_pick[state.index] = [box_centre(r) for r in world.table if _is(r, "cup", state.subtask.color)]
+            at_pick[state.index] = [box_centre(r) for r in world.table if _is(r, state.subtask.type, state.subtask.color)]
         if start is not None:
             start(state, observation)
 
@@ -140,7 +142,7 @@ def _recovery(text: str, world: SimWorld, hooks: dict, restart: bool) -> Recover
         before = at_pick.get(pick.index, [])
         hand = world.sim.tcp_position()[:2]  # the arm's own kinematics: where it let go
         for row in world.fresh_table():
-            if not _is(row, "cup", pick.subtask.color):
+            if not _is(row, pick.subtask.type, pick.subtask.color):
                 continue
             c = box_centre(row)
             new = all(np.hypot(c[0] - p[0], c[1] - p[1]) > MISSED_SAME for p in before)
@@ -163,7 +165,7 @@ def _recovery(text: str, world: SimWorld, hooks: dict, restart: bool) -> Recover
             return None
         if state.subtask.action == "pick" and world.gripper_opening() > HELD_OPENING[1]:  # before the grasp
             moved = world.track(kinds=CUP_CLASSES)
-            if restart and any(_is(world.table[k], "cup", state.subtask.color) for k in moved):
+            if restart and any(_is(world.table[k], state.subtask.type, state.subtask.color) for k in moved):
                 return "pick: a cup it may be going for moved during the approach"
         elif state.subtask.action == "place":
             world.track(kinds=BIN_CLASSES)

@@ -71,6 +71,7 @@ class SimWorld:
         self.current_text = ""
         self.table = np.zeros((SLOTS, SLOT_FEATURES), np.float32)
         self.slot_objects: list[int | None] = []  # the scene object each filled slot shows (None: spurious)
+        self.slot_sizes: list[str | None] | None = None  # the size class the detector measured per filled slot
         self._stepped_since_look = True
 
     def look(self, report: bool = True) -> None:
@@ -82,6 +83,7 @@ class SimWorld:
             return
         self._stepped_since_look = False
         self.table, self.slot_objects, truth, truth_objects, detections = self._detect()
+        self.slot_sizes = None if detections is None else [d.size for d in detections]
         if report and self.on_look is not None and detections is not None:
             self.on_look(truth, truth_objects, detections)
 
@@ -166,19 +168,27 @@ class SimWorld:
 
     def scene_objects(self) -> list[SceneObject]:
         """The parser's view of the last look: type, colour, table position per object
-        (the table's boxes are the nominal camera's, :mod:`lcil.scene.table_frame`)."""
-        return scene_objects(self.table, self.sim.table_calibration())
+        (the table's boxes are the nominal camera's, :mod:`lcil.scene.table_frame`)
+        and each object's size class, which the table does not carry: the simulator's
+        with ground-truth tables (no detector), else the detector's where it measures one
+        (an object without takes its type's thesis size)."""
+        sizes = self.slot_sizes
+        if self.detector is None:
+            sizes = [self.sim.scene.objects[i].size for i in self.slot_objects]
+        return scene_objects(self.table, self.sim.table_calibration(), sizes)
 
 
-def scene_objects(table: np.ndarray, camera) -> list[SceneObject]:
-    """Parser input from an object table: type, colour, position from the box."""
+def scene_objects(table: np.ndarray, camera, sizes: list[str] | None = None) -> list[SceneObject]:
+    """Parser input from an object table: type, colour, position from the box (and the
+    size class of each filled slot, where ``sizes`` gives them)."""
     out = []
     for row in table:
         decoded = decode_class(row[0])
         if decoded is None:
             continue
         obj_type, color = decoded
-        out.append(SceneObject(obj_type, color, xy_from_pixels(*box_centre(row), camera)))
+        size = sizes[len(out)] if sizes is not None else None
+        out.append(SceneObject(obj_type, color, xy_from_pixels(*box_centre(row), camera), size))
     return out
 
 

@@ -19,7 +19,7 @@ from lcil.evaluation.report import save_figure
 from lcil.perception.detector import ColorDetector, Detection, table_of
 from lcil.perception.scoring import DetectionScore, table_rows
 from lcil.scene.object_table import SLOTS
-from lcil.scene.objects import COLOR_NAMES, OBJECT_TYPES
+from lcil.scene.objects import COLOR_NAMES, THESIS_TYPES
 from lcil.scene.sampler import SceneConfig, sample_scene
 from lcil.sim.table_top import CameraConfig, ObjectState, TableTop
 
@@ -37,17 +37,26 @@ def evaluate_first_frames(scenes: int, first_seed: int = 0, split: str = "eval",
     makers = detectors or {"hue": hue_detector}
     scores = {name: DetectionScore() for name in makers}
     config = SceneConfig() if world is None else SceneConfig(world=world)
+    sized = world is not None and world.shapes  # objects of two sizes: found means the right size too
     for seed in range(first_seed, first_seed + scenes):
         sim = TableTop(sample_scene(seed, config, split=split), camera or CameraConfig())
         try:
-            truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i))) for i, o in enumerate(sim.objects())]
+            truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i)), *(_size_and_yaw(o) if sized else ()))
+                     for i, o in enumerate(sim.objects())]
             image = sim.render()
             for name, make in makers.items():
-                found = [(d.class_id, d.bbox, d.point) for d in make(sim.calibration()).detect(image)]
+                found = [(d.class_id, d.bbox, d.point, d.size, d.yaw) for d in make(sim.calibration()).detect(image)]
                 scores[name].add(truth, found, (sim.camera.height, sim.camera.width))
         finally:
             sim.close()
     return scores if detectors else scores["hue"]
+
+
+def _size_and_yaw(o: ObjectState) -> tuple[str, float | None]:
+    """An object's size class and, a block's, its yaw (the long side's, base frame)."""
+    import math
+
+    return o.spec.size, (math.atan2(o.xmat[1, 0], o.xmat[0, 0]) if o.spec.type == "block" else None)
 
 
 def evaluate_pick_starts(scenes: int, first_seed: int = 0, split: str = "eval", camera=None, world=None) -> DetectionScore:
@@ -69,7 +78,7 @@ def evaluate_pick_starts(scenes: int, first_seed: int = 0, split: str = "eval", 
     return score
 
 
-CLASS_LABELS = [f"{c} {t}" for t in OBJECT_TYPES for c in COLOR_NAMES]
+CLASS_LABELS = [f"{c} {t}" for t in THESIS_TYPES for c in COLOR_NAMES]  # what the detectors tell apart (shapes: issue 15)
 
 
 def plot_confusion(score: DetectionScore, path: Path, title: str) -> Path:
@@ -135,7 +144,7 @@ def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str
     axis of the varied world (``axes``: default every axis, then all at once): the
     same layouts each time, so the rows differ by the look alone. The hue detector and,
     given its folder, the learned one score the same frames."""
-    from lcil.scene.world import AXES, WorldConfig
+    from lcil.scene.world import LOOK_AXES, WorldConfig
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -145,7 +154,7 @@ def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str
 
         net = LearnedDetector.load(learned)
         detectors["learned"] = net.with_calibration
-    rows = {"thesis": None, **{a: WorldConfig.preset("varied", a) for a in (axes or (*AXES, "all"))}}
+    rows = {"thesis": None, **{a: WorldConfig.preset("varied", a) for a in (axes or (*LOOK_AXES, "all"))}}
     result = {"scenes": scenes, "first_seed": first_seed, "detectors": list(detectors),
               "learned": None if learned is None else str(learned), "axes": {}}
     for name, world in rows.items():
@@ -160,14 +169,16 @@ def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str
 def world_markdown(result: dict) -> str:
     """One row per world axis and detector: found (one-to-one, IoU >= 0.5, right type and
     colour), false positives, IoU."""
-    lines = ["| world | detector | objects | correctly found | accuracy | false positives | mean IoU |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| world | detector | objects | correctly found | accuracy | false positives | mean IoU | wrong size | block yaw error p95 |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for name, row in result["axes"].items():
         label = name if name == "thesis" else f"varied, axis {name}"
         for d in result["detectors"]:
             m = row[d]
+            yaw = m.get("yaw_error_deg")
+            yaw_p95 = f"{yaw['p95']:.1f} deg" if yaw else "-"
             lines.append(f"| {label} | {d} | {m['objects']} | {m['detected']} | {m['accuracy']:.4f} | "
-                         f"{m['false_positives']} | {m['mean_iou']:.3f} |")
+                         f"{m['false_positives']} | {m['mean_iou']:.3f} | {m.get('wrong_size', '-')} | {yaw_p95} |")
     return "\n".join(lines)
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from lcil.evaluation.metrics import blame, strict_json, summarize, taxonomy
 from lcil.evaluation.scenes import DEFAULT_SCENES, command_for, natural_plan, scene_plan
+from lcil.perception.select import detector_name
 
 _CONTROLLER = None
 
@@ -136,7 +137,7 @@ def evaluate(
     metrics["first_seed"] = first_seed
     metrics["commands"] = commands
     metrics["world"] = "thesis" if world is None else world.label
-    metrics["detector"] = "hue" if detector is True else str(detector)
+    metrics["detector"] = detector_name(detector)
     metrics["perturbation"] = perturb
     metrics["recovery"] = recovery
     if recovery:

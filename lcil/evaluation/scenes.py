@@ -18,7 +18,7 @@ import numpy as np
 from lcil.language import natural
 from lcil.scene.commands import Command, draw_command
 from lcil.scene.objects import SceneSpec
-from lcil.scene.sampler import SPLITS, sample_scene
+from lcil.scene.sampler import SPLITS, SceneConfig, sample_scene
 from lcil.scene.world import WorldConfig, in_world
 
 DEFAULT_SCENES = 600
@@ -62,18 +62,23 @@ def command_for(seed: int, kind: str, world: WorldConfig | None = None) -> tuple
 
     ``kind`` is "sorting" or "kitting" (the thesis's templates) or a natural plan
     entry ("natural/exclusion"). ``world``: how the scene looks (None: the thesis
-    world); it changes neither the layout nor the command.
+    world); a look axis changes neither the layout nor the command, the shapes axis
+    puts its own objects on the table (and so draws the command for them).
     """
+    if world is not None and world.shapes:  # the axis's own objects, looks and all
+        return _command_for(seed, kind, world)
     scene, command = _command_for(seed, kind)
     return (scene if world is None else in_world(scene, world)), command
 
 
-def _command_for(seed: int, kind: str):
+def _command_for(seed: int, kind: str, objects_world: WorldConfig | None = None):
     if kind.startswith(NATURAL):
+        if objects_world is not None:
+            raise ValueError("natural commands are drawn for the thesis's cups: the shapes axis takes the thesis commands")
         scene, command = _natural(seed, kind[len(NATURAL) :])
         if command is None:
             raise ValueError(f"scene {seed} has no {kind[len(NATURAL):]!r} command; take seeds from natural_plan")
         return scene, command
-    scene = sample_scene(seed, split="eval")
+    scene = sample_scene(seed, None if objects_world is None else SceneConfig(world=objects_world), split="eval")
     rng = np.random.default_rng(np.random.SeedSequence([seed, SPLITS["eval"], 2]))
     return scene, draw_command(scene, rng, kind)

@@ -197,8 +197,8 @@ def score_command(
             outcome.failure = f"parser: {run.parse_error}"
             return outcome
         if truth is not None:
-            outcome.subtask_generation = [(s.action, s.type, s.color) for s in run.steps] == [
-                (t.action, t.phrase.type, t.phrase.color) for t in truth
+            outcome.subtask_generation = [(s.action, s.type, s.color, s.size) for s in run.steps] == [
+                (t.action, t.phrase.type, t.phrase.color, t.phrase.size) for t in truth
             ]
         else:
             outcome.expected_subtasks = len(run.steps)
@@ -268,7 +268,7 @@ class Scorer:
     def start(self, state: StateRecord, observation: dict) -> None:
         """Before the controller starts: which free objects the words fit."""
         step: RunStep = state.subtask
-        self._fits = checks.fitting_objects(self.sim, step.type, step.color)
+        self._fits = checks.fitting_objects(self.sim, step.type, step.color, step.size)
         self.outcome.subtasks.append(
             SubTaskOutcome(step.action, step.text, slot=state.slot, attempt=state.attempt, retry_reason=state.retry_reason)
         )

@@ -11,9 +11,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from lcil.scene.world import AXES, WorldConfig
+from lcil.scene.world import LOOK_AXES, WorldConfig
 
-ROWS: tuple[str, ...] = ("thesis", *AXES, "all")
+ROWS: tuple[str, ...] = ("thesis", *LOOK_AXES, "all")  # the axes the detector and the policy read (shapes: issue 15)
 RUNNERS: dict[str, str] = {"lcil": "lcil policy", "expert": "expert oracle"}
 
 

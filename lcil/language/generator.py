@@ -31,6 +31,14 @@ class Lexicon:
     def color_word(self, color: str) -> str:
         return (self.colors or {}).get(color, color)
 
+    def nouns(self, obj_type: str) -> tuple[str, ...]:
+        """The nouns that name ``obj_type`` (the shapes axis's types have no held-out ones)."""
+        if obj_type == "cup":
+            return self.cup_nouns
+        if obj_type == "bin":
+            return self.bin_nouns
+        return V.TYPE_NOUNS[obj_type]
+
     def plural(self, noun: str) -> str:
         return (self.plurals or {}).get(noun) or V.NOUNS[noun][0]
 
@@ -61,22 +69,26 @@ def _pick(rng, options):
     return options[int(rng.integers(len(options)))]
 
 
-def _adjective(color: str | None, lex: Lexicon) -> Tagged:
-    return [(lex.color_word(color), "JJ")] if color else []
+def _adjective(color: str | None, lex: Lexicon, size: str | None = None, rng=None) -> Tagged:
+    """The colour adjective, after a size adjective where the words name a size (one of
+    its synonyms with ``rng``, else the size class's own name)."""
+    sized = [(V.SIZE_SYNONYMS[size][int(rng.integers(len(V.SIZE_SYNONYMS[size])))] if rng is not None else size, "JJ")] if size else []
+    return sized + ([(lex.color_word(color), "JJ")] if color else [])
 
 
-def singular_np(color: str | None, nouns: tuple[str, ...], lex: Lexicon, rng, determiners=("the",)) -> Tagged:
-    return [(_pick(rng, determiners), "DT"), *_adjective(color, lex), (_pick(rng, nouns), "NN")]
+def singular_np(color: str | None, nouns: tuple[str, ...], lex: Lexicon, rng, determiners=("the",), size: str | None = None) -> Tagged:
+    determiner = _pick(rng, determiners)
+    return [(determiner, "DT"), *_adjective(color, lex, size, rng), (_pick(rng, nouns), "NN")]
 
 
-def location(color: str | None, lex: Lexicon, rng, prepositions=("in", "into", "inside")) -> Tagged:
+def location(color: str | None, lex: Lexicon, rng, prepositions=("in", "into", "inside"), size: str | None = None) -> Tagged:
     prep = _pick(rng, prepositions)
-    return [(prep, "TO" if prep == "to" else "IN"), *singular_np(color, lex.bin_nouns, lex, rng)]
+    return [(prep, "TO" if prep == "to" else "IN"), *singular_np(color, lex.bin_nouns, lex, rng, size=size)]
 
 
-def pick_wording(color: str | None, rng, lex: Lexicon = DEFAULT_LEXICON) -> Tagged:
-    """ "pick up the red cup", "pick the red mug up", "grab the red cup", ..."""
-    np_ = singular_np(color, lex.cup_nouns, lex, rng)
+def pick_wording(color: str | None, rng, lex: Lexicon = DEFAULT_LEXICON, obj_type: str = "cup", size: str | None = None) -> Tagged:
+    """ "pick up the red cup", "pick the red mug up", "grab the red cup", "take the big block", ..."""
+    np_ = singular_np(color, lex.nouns(obj_type), lex, rng, size=size)
     form = int(rng.integers(3))
     if form == 0:
         return [("pick", "VB"), ("up", "RP"), *np_]
@@ -85,28 +97,31 @@ def pick_wording(color: str | None, rng, lex: Lexicon = DEFAULT_LEXICON) -> Tagg
     return [(_pick(rng, ("grab", "take", "lift", "grasp", "get")), "VB"), *np_]
 
 
-def place_wording(color: str | None, rng, lex: Lexicon = DEFAULT_LEXICON) -> Tagged:
-    """ "place it in the blue bin", "drop it into the blue box", ..."""
+def place_wording(color: str | None, rng, lex: Lexicon = DEFAULT_LEXICON, size: str | None = None) -> Tagged:
+    """ "place it in the blue bin", "drop it into the blue box", "put it in the big bin", ..."""
     verb = _pick(rng, ("place", "put", "drop", "set", "release", "lower"))
-    return [(verb, "VB"), ("it", "PRP"), *location(color, lex, rng)]
+    return [(verb, "VB"), ("it", "PRP"), *location(color, lex, rng, size=size)]
 
 
 def subtask_wording(subtask: SubTask, rng, lex: Lexicon = DEFAULT_LEXICON) -> Tagged:
+    p = subtask.phrase
     if subtask.action == "pick":
-        return pick_wording(subtask.phrase.color, rng, lex)
-    return place_wording(subtask.phrase.color, rng, lex)
+        return pick_wording(p.color, rng, lex, p.type, p.size)
+    return place_wording(p.color, rng, lex, p.size)
 
 
 def canonical_wording(subtask: SubTask) -> Tagged:
     """The canonical instruction ("pick up the red cup") with its tags."""
+    p = subtask.phrase
+    adjectives = _adjective(p.color, DEFAULT_LEXICON, p.size)
     if subtask.action == "pick":
-        return [("pick", "VB"), ("up", "RP"), ("the", "DT"), *_adjective(subtask.phrase.color, DEFAULT_LEXICON), ("cup", "NN")]
-    return [("place", "VB"), ("it", "PRP"), ("in", "IN"), ("the", "DT"), *_adjective(subtask.phrase.color, DEFAULT_LEXICON), ("bin", "NN")]
+        return [("pick", "VB"), ("up", "RP"), ("the", "DT"), *adjectives, (p.type, "NN")]
+    return [("place", "VB"), ("it", "PRP"), ("in", "IN"), ("the", "DT"), *adjectives, ("bin", "NN")]
 
 
 def _cups_np(phrase: ObjectPhrase, rng, lex: Lexicon) -> Tagged:
-    noun = _pick(rng, lex.cup_nouns)
-    adj = _adjective(phrase.color, lex)
+    noun = _pick(rng, lex.nouns(phrase.type))
+    adj = _adjective(phrase.color, lex, phrase.size, rng)
     if phrase.count is None:  # all of them
         form = int(rng.integers(4))
         if form == 0:
@@ -129,7 +144,7 @@ def command_wording(command: Command, rng, lex: Lexicon = DEFAULT_LEXICON) -> Ta
             words.append(("and", "CC"))
         words += _cups_np(phrase, rng, lex)
     preps = ("in", "into", "inside", "to") if verb in ("move", "bring", "transfer") else ("in", "into", "inside")
-    return words + location(command.bin.color, lex, rng, preps)
+    return words + location(command.bin.color, lex, rng, preps, size=command.bin.size)
 
 
 def canonical_command_wording(command: Command) -> Tagged:
@@ -138,12 +153,13 @@ def canonical_command_wording(command: Command) -> Tagged:
     for k, p in enumerate(command.cups):
         if k:
             words.append(("and", "CC"))
-        adj = [(p.color, "JJ")] if p.color else []
+        adj = _adjective(p.color, DEFAULT_LEXICON, p.size)
+        plural = V.NOUNS[p.type][0]
         if p.count is None:
-            words += [("all", "PDT"), ("the", "DT"), *adj, ("cups", "NNS")]
+            words += [("all", "PDT"), ("the", "DT"), *adj, (plural, "NNS")]
         else:
-            words += [(NUMBER_WORDS[p.count], "CD"), *adj, ("cup" if p.count == 1 else "cups", "NN" if p.count == 1 else "NNS")]
-    return words + [("in", "IN"), ("the", "DT"), *_adjective(command.bin.color, DEFAULT_LEXICON), ("bin", "NN")]
+            words += [(NUMBER_WORDS[p.count], "CD"), *adj, (p.type if p.count == 1 else plural, "NN" if p.count == 1 else "NNS")]
+    return words + [("in", "IN"), ("the", "DT"), *_adjective(command.bin.color, DEFAULT_LEXICON, command.bin.size), ("bin", "NN")]
 
 
 def pick_and_place_wording(cup_color: str | None, bin_color: str | None, rng, lex: Lexicon = DEFAULT_LEXICON) -> Tagged:

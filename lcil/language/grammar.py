@@ -8,7 +8,7 @@ is one object):
   M: (IN|TO) DT JJ-MATCH (NN|NNS)               "into the matching bin" (and the other
      "bin of its colour", "their bins" forms below)
   B: IN-BY PRP$? NN-COLOR                       "by (their) colour"
-  L: (IN|TO) DT JJ? (NN|NNS)                    "in the blue bin"
+  L: (IN|TO) DT JJS? JJ? (NN|NNS)               "in the blue bin", "in the largest bin"
   O: DT JJS? JJ? (NN|NNS) (JJS (L | DT JJ? NN))?  "the red cup", "the cup nearest the bin"
      PDT DT? JJ? NNS                            "all the red cups"
      (DT|PDT|CD)* JJ (CC (DT|CD)? JJ)+ (NN|NNS)   "the green and yellow cups"
@@ -52,7 +52,7 @@ M: {<IN|TO><DT>?<JJ-MATCH><NN|NNS>}
    {<IN|TO><DT>?<JJ-SAME><NN-COLOR><NN|NNS>}
    {<IN|TO><PRP\$><JJ-MATCH|NN-COLOR>?<NN|NNS>}
 B: {<IN-BY><PRP\$>?<NN-COLOR>}
-L: {<IN|TO><DT><JJ>?<NN|NNS>}
+L: {<IN|TO><DT><JJS>?<JJ>?<NN|NNS>}
 O: {<DT|CD><NN|NNS><IN-OF><DT><NN-COLOR>}
    {<PDT>?<DT>?<RB-NOT><JJ><NN|NNS>}
    {<PDT>?<DT>?<NN-REST>}
@@ -280,7 +280,7 @@ _PHRASES = {
         ["CD", "JJ?", "NN|NNS"],
         ["PRP"],
     ],
-    "L": [["IN|TO", "DT", "JJ?", "NN|NNS"]],
+    "L": [["IN|TO", "DT", "JJS?", "JJ?", "NN|NNS"]],
     "V": [["VB", "RP?"]],
 }
 _WANT = {

@@ -76,7 +76,7 @@ def _home_distance(scene: SceneSpec, i: int) -> float:
 
 def expand_parts(parts: tuple[Part, ...], scene: SceneSpec) -> list[SubTask]:
     """Pick and place steps; picks go to the matching cup nearest the gripper's home."""
-    remaining = sorted(scene.loose_cups, key=lambda i: (_home_distance(scene, i), i))
+    remaining = sorted(scene.loose_graspables, key=lambda i: (_home_distance(scene, i), i))
     bins = {scene.objects[i].color: i for i in scene.bins}
     out: list[SubTask] = []
 
@@ -199,7 +199,7 @@ class _Scene:
     @property
     def cup_counts(self) -> dict[str, int]:
         out: dict[str, int] = {}
-        for i in self.spec.cups:
+        for i in self.spec.graspables:
             out[self.spec.objects[i].color] = out.get(self.spec.objects[i].color, 0) + 1
         return dict(sorted(out.items()))
 

@@ -20,6 +20,12 @@ from lcil.language import vocabulary as V
 from lcil.language.grammar import Chunk, Clause, CommandSyntaxError, ParseError, clauses
 from lcil.language.tagger import normalise, tag
 from lcil.scene.commands import HOME_XY
+from lcil.scene.objects import DEFAULT_SIZE, GRASPABLE_TYPES, OBJECT_TYPES, SIZES
+
+# The type of a phrase that names no noun of its own ("everything", "the rest", "the
+# blue ones", "them"): any graspable. In a scene whose graspables are all cups (the
+# thesis's) it reads, and its messages say, "cup".
+ANY = "object"
 
 __all__ = ["CommandSyntaxError", "ParseError", "SceneObject", "SubTaskSpec", "UnknownWordError", "UnsatisfiableError", "load_scene", "parse"]
 
@@ -48,11 +54,16 @@ class SceneObject:
     type: str
     color: str | None
     xy: tuple[float, float] | None = None
+    size: str | None = None  # a size class; None: the type's thesis size (lcil.scene.objects.DEFAULT_SIZE)
+
+    @property
+    def size_class(self) -> str:
+        return self.size or DEFAULT_SIZE[self.type]
 
 
 def spec_objects(scene) -> list[SceneObject]:
     """The parser's view of a sampled scene (``lcil.scene.objects.SceneSpec``): its ground truth."""
-    return [SceneObject(o.type, o.color, (o.x, o.y)) for o in scene.objects]
+    return [SceneObject(o.type, o.color, (o.x, o.y), o.size) for o in scene.objects]
 
 
 def load_scene(data: dict | str | Path) -> list[SceneObject]:
@@ -70,12 +81,15 @@ def load_scene(data: dict | str | Path) -> list[SceneObject]:
         raise SceneFileError('a scene is {"objects": [{"type": "cup", "color": "red"}, ...]}')
     objects = []
     for k, o in enumerate(data["objects"]):
-        if not isinstance(o, dict) or o.get("type") not in ("cup", "bin"):
-            raise SceneFileError(f"scene object {k}: 'type' must be 'cup' or 'bin'; got {o!r}")
+        if not isinstance(o, dict) or o.get("type") not in OBJECT_TYPES:
+            raise SceneFileError(f"scene object {k}: 'type' must be one of {', '.join(OBJECT_TYPES)}; got {o!r}")
         color = o.get("color")
         if color is not None and color not in V.COLORS:
             raise SceneFileError(f"scene object {k}: unknown colour {color!r}; known: {', '.join(V.COLORS)}")
-        objects.append(SceneObject(o["type"], color, _position(o, k)))
+        size = o.get("size")
+        if size is not None and size not in SIZES:
+            raise SceneFileError(f"scene object {k}: unknown size {size!r}; known: {', '.join(SIZES)}")
+        objects.append(SceneObject(o["type"], color, _position(o, k), size))
     return objects
 
 
@@ -115,6 +129,7 @@ class Phrase:
     exact: bool = False
     other: bool = False  # "the other one": one more of the group the previous phrase named
     per_color: bool = False  # "a cup of each colour": the count for every colour on the table
+    size: str | None = None  # "the large block": a size class
 
     @property
     def names_each_color(self) -> bool:
@@ -122,7 +137,7 @@ class Phrase:
         return bool(self.exclude)
 
 
-def _phrases(chunk: Chunk, default_type: str = "cup") -> list[Phrase]:
+def _phrases(chunk: Chunk, default_type: str = ANY) -> list[Phrase]:
     """An object chunk's meaning: one phrase, or one per coordinated colour.
 
     "the green and yellow cups" = all the green cups, then all the yellow ones; "one
@@ -199,7 +214,7 @@ def _coordinated(tokens) -> list:
     return out
 
 
-def _phrase(chunk: Chunk, default_type: str = "cup") -> Phrase:
+def _phrase(chunk: Chunk, default_type: str = ANY) -> Phrase:
     tokens = chunk.tokens
     if tokens[0][1] == "PRP":
         if tokens[0][0] not in V.PRONOUNS:
@@ -214,12 +229,12 @@ def _phrase(chunk: Chunk, default_type: str = "cup") -> Phrase:
     if tags == ["PRP", "PDT"]:  # "them all"
         return Phrase(None, pronoun=tokens[0][0], text=chunk.text)
     if tags[0] == "NN-ALL" or (len(tokens) == 1 and tokens[0][0] in V.PREDETERMINERS) or "NN-REST" in tags:
-        return Phrase("cup", None, None, text=chunk.text)  # "everything (else)", "all (but ...)", "the rest"
+        return Phrase(ANY, None, None, text=chunk.text)  # "everything (else)", "all (but ...)", "the rest"
     if "RB-NOT" in tags:  # "the non-red cups": all the cups but the red ones
         k = tags.index("RB-NOT")
         kept = [tok for tok in tokens[:k] if tok[1] in ("DT", "PDT")] or [("", "DT")]  # "non-red cups": a bare plural
         base = _phrase(Chunk("O", [*kept, tokens[-1]]), default_type)
-        left_out = Phrase(base.type, _color(tokens[k + 1][0]), None)
+        left_out = Phrase(base.type, _color(tokens[k + 1][0]), None, size=base.size)
         return Phrase(**{**base.__dict__, "exclude": (left_out,), "text": chunk.text})
     if "JJ-REST" in tags:
         rest = [tok for tok in tokens if tok[1] != "JJ-REST"]
@@ -251,6 +266,7 @@ def _phrase(chunk: Chunk, default_type: str = "cup") -> Phrase:
     noun, noun_tag = words[-1]
     color = _color(words[0][0]) if len(words) == 2 else None
     obj_type = _noun_type(noun, default_type)
+    size = getattr(noun, "size", None)
     if det == "both":
         count, exact = 2, True
     elif det == "all" or det == "":
@@ -266,7 +282,7 @@ def _phrase(chunk: Chunk, default_type: str = "cup") -> Phrase:
     if superlative and count != 1:
         singular = V.PLURALS.get(noun, noun)
         raise CommandSyntaxError(f"'{superlative}' picks one object: say 'the {superlative} {singular}'")
-    return Phrase(obj_type, color, count, superlative, relation, text=chunk.text, exact=exact)
+    return Phrase(obj_type, color, count, superlative, relation, text=chunk.text, exact=exact, size=size)
 
 
 def _part_of(chunk: Chunk, tokens, default_type: str) -> Phrase:
@@ -287,7 +303,7 @@ def _part_of(chunk: Chunk, tokens, default_type: str) -> Phrase:
         count, exact = 1, False
     else:  # all, each, every
         count, exact = None, False
-    return Phrase(whole.type, whole.color, count, text=chunk.text, exact=exact)
+    return Phrase(whole.type, whole.color, count, text=chunk.text, exact=exact, size=whole.size)
 
 
 def _strip_preposition(tokens):
@@ -308,7 +324,7 @@ def _color(word: str) -> str:
     return word
 
 
-def _noun_type(noun: str, default_type: str = "cup") -> str:
+def _noun_type(noun: str, default_type: str = ANY) -> str:
     """The object type a noun names; "one"/"ones" stand for the phrase's own kind."""
     if noun in V.ONE_NOUNS:
         return default_type
@@ -340,10 +356,11 @@ class SubTaskSpec:
     color: str | None
     target: int | None  # scene object it acts on; None when the scene cannot tell
     matches: tuple[int, ...]  # every object the instruction's words fit
+    size: str | None = None  # the size class the words name, if any
 
     @property
     def text(self) -> str:
-        adjective = f"{self.color} " if self.color else ""
+        adjective = "".join(f"{w} " for w in (self.size, self.color) if w)
         if self.action == "pick":
             return f"pick up the {adjective}{self.type}"
         return f"place it in the {adjective}{self.type}"
@@ -351,7 +368,8 @@ class SubTaskSpec:
     def to_json(self) -> dict:
         return {
             "action": self.action,
-            "object": {"type": self.type, "color": self.color},
+            # "size" where the words name one ("the large block"): the design's keys otherwise.
+            "object": {"type": self.type, "color": self.color, **({"size": self.size} if self.size else {})},
             "text": self.text,
             "target": self.target,
             "matches": list(self.matches),
@@ -363,12 +381,55 @@ def parse(command: str, scene: list[SceneObject] | dict, model: str = "lcil") ->
     if not isinstance(command, str):
         raise ParseError(f"a command is text; got {type(command).__name__}")
     objects = load_scene(scene) if isinstance(scene, dict) else list(scene)
+    return _expand(clauses(_tagged(command, model)), objects)
+
+
+def _tagged(command: str, model: str):
+    """The command's words, tagged and checked, its size words bound to their nouns."""
     words = normalise(command)
     if not words:
         raise CommandSyntaxError("empty command: expected a verb such as 'put' or 'pick up'")
-    tagged = tag(words, model)
+    kept, sizes = [], []
+    for word in words:  # tagged without them: the tagger never saw two adjectives before a noun
+        if word in V.SIZE_WORDS:
+            sizes.append((len(kept), word))
+        else:
+            kept.append(word)
+    tagged = tag(kept, model)
     check_words(tagged)
-    return _expand(clauses(tagged), objects)
+    return _bind_sizes(tagged, sizes)
+
+
+class _Sized(str):
+    """A noun that carries the size adjective bound to it ("large" in "the large red block")."""
+
+    size: str
+
+
+# What may stand between a size word and its noun: colour words, "and" / "or" between
+# them ("the large red and blue blocks"), "non" ("the large non-red blocks").
+_BETWEEN_SIZE_AND_NOUN = ("JJ", "CC", "RB-NOT")
+
+
+def _bind_sizes(tagged, sizes):
+    """Each size word (``sizes``: where it stood among the tagged words, and the word)
+    travels with the noun it qualifies, so the grammar's object phrases (one colour
+    adjective) hold for "the small blue cup" too."""
+    tagged = list(tagged)
+    bound: dict[int, str] = {}
+    for at, word in sizes:
+        noun = next((k for k in range(at, len(tagged)) if tagged[k][1].startswith("NN")), None)
+        if noun is None or any(t not in _BETWEEN_SIZE_AND_NOUN for _, t in tagged[at:noun]):
+            raise CommandSyntaxError(f"'{word}' must stand before the noun it describes, as in 'the {word} red cup'")
+        size = V.SIZE_WORDS[word]
+        if bound.get(noun, size) != size:
+            raise CommandSyntaxError(f"'{word}': one object phrase names one size")
+        bound[noun] = size
+    for k, size in bound.items():
+        sized = _Sized(tagged[k][0])
+        sized.size = size
+        tagged[k] = (sized, tagged[k][1])
+    return tagged
 
 
 def can_grow(command: str, model: str = "lcil") -> bool:
@@ -376,19 +437,17 @@ def can_grow(command: str, model: str = "lcil") -> bool:
     cups", "the rest", "sort the cups by colour"): a cup with that property that appears
     later is the command's too. A command that does not parse cannot grow."""
     try:
-        tagged = tag(normalise(command), model)
-        check_words(tagged)
-        parts = clauses(tagged)
+        parts = clauses(_tagged(command, model))
+        for part in parts:
+            if part.by_color or (part.location is not None and part.location.label == "M"):
+                return True
+            if part.verb is not None and part.verb.words[0] in V.SORT_VERBS:
+                return True
+            for chunk in part.objects:
+                if any(p.count is None and not p.pronoun for p in _phrases(chunk)):
+                    return True
     except ParseError:
         return False
-    for part in parts:
-        if part.by_color or (part.location is not None and part.location.label == "M"):
-            return True
-        if part.verb is not None and part.verb.words[0] in V.SORT_VERBS:
-            return True
-        for chunk in part.objects:
-            if any(p.count is None and not p.pronoun for p in _phrases(chunk)):
-                return True
     return False
 
 
@@ -466,7 +525,8 @@ def _after(phrase: Phrase, previous: Phrase | None) -> Phrase:
     """ "the other one" takes the colour of the group named before it ("one of the blue cups")."""
     if not phrase.other or phrase.color is not None or previous is None:
         return phrase
-    return Phrase(**{**phrase.__dict__, "color": previous.color, "type": previous.type or phrase.type})
+    return Phrase(**{**phrase.__dict__, "color": previous.color, "type": previous.type or phrase.type,
+                     "size": phrase.size or previous.size})
 
 
 def _sort_by_color(part: Clause, phrases: list[Phrase], resolver: _Resolver) -> list[SubTaskSpec]:
@@ -478,7 +538,7 @@ def _sort_by_color(part: Clause, phrases: list[Phrase], resolver: _Resolver) -> 
     if phrases[0].pronoun:
         if phrases[0].pronoun != "them":
             raise CommandSyntaxError(f"'{phrases[0].text}': sort 'them' or name the cups ('sort the cups by colour')")
-        phrases = [Phrase("cup", None, None, text=phrases[0].text)]
+        phrases = [Phrase(ANY, None, None, text=phrases[0].text)]
     cups: list[int] = []
     for phrase in phrases:
         _check_pickable(phrase)
@@ -487,7 +547,8 @@ def _sort_by_color(part: Clause, phrases: list[Phrase], resolver: _Resolver) -> 
     targets = [c for c in cups if resolver.scene[c].color in bins]
     if not targets:
         described = " and ".join(o.text for o in part.objects)
-        raise UnsatisfiableError(f"'{described}': no cup has a bin of its colour ({', '.join(str(c) for c in sorted(bins, key=str))} bins)")
+        noun = resolver._noun(Phrase(phrases[0].type), 1) if len({p.type for p in phrases}) == 1 else resolver.any_noun
+        raise UnsatisfiableError(f"'{described}': no {noun} has a bin of its colour ({', '.join(str(c) for c in sorted(bins, key=str))} bins)")
     out = []
     for cup in resolver.nearest_home_first(targets):
         bin_index = bins[resolver.scene[cup].color]
@@ -507,7 +568,7 @@ def check_words(tagged) -> None:
 
 
 def _check_pickable(phrase: Phrase) -> None:
-    if phrase.type != "cup":
+    if phrase.type != ANY and phrase.type not in GRASPABLE_TYPES:
         raise UnsatisfiableError(f"'{phrase.text}': bins stay on the table; only cups can be picked up")
 
 
@@ -516,11 +577,15 @@ class _Resolver:
 
     def __init__(self, scene: list[SceneObject]):
         self.scene = scene
-        self.on_table = {i for i, o in enumerate(scene) if o.type == "cup"}
+        self.on_table = {i for i, o in enumerate(scene) if o.type in GRASPABLE_TYPES}
+        # What a phrase without a noun of its own is called: "cup" where every graspable is one.
+        self.any_noun = "cup" if all(o.type == "cup" for o in scene if o.type in GRASPABLE_TYPES) else ANY
 
     def _matching(self, phrase: Phrase, pool) -> list[int]:
         def fits(i: int, p: Phrase) -> bool:
-            return self.scene[i].type == p.type and (p.color is None or self.scene[i].color == p.color)
+            o = self.scene[i]
+            kind = o.type in GRASPABLE_TYPES if p.type == ANY else o.type == p.type
+            return kind and (p.color is None or o.color == p.color) and (p.size is None or o.size_class == p.size)
 
         return [i for i in pool if fits(i, phrase) and not any(fits(i, ex) for ex in phrase.exclude)]
 
@@ -538,8 +603,8 @@ class _Resolver:
         order = self.nearest_home_first(self._matching(Phrase(phrase.type), self.on_table))
         colors = list(dict.fromkeys(self.scene[i].color for i in order))
         if not colors:
-            raise UnsatisfiableError(f"'{phrase.text}': the scene has no {phrase.type}s left")
-        return [Phrase(phrase.type, c, phrase.count, text=phrase.text) for c in colors]
+            raise UnsatisfiableError(f"'{phrase.text}': the scene has no {self._noun(Phrase(phrase.type))} left")
+        return [Phrase(phrase.type, c, phrase.count, text=phrase.text, size=phrase.size) for c in colors]
 
     def cups(self, phrase: Phrase, remove: bool = True) -> list[int]:
         """The cups a phrase asks for, in the order they will be picked."""
@@ -567,6 +632,8 @@ class _Resolver:
     def _select(self, phrase: Phrase, candidates: list[int]) -> int:
         if not candidates:
             raise UnsatisfiableError(f"'{phrase.text}': the scene has no {self._noun(phrase)}")
+        if phrase.superlative in ("largest", "smallest") and not phrase.relation:
+            return self._by_size(phrase, candidates)
         if any(self.scene[i].xy is None for i in candidates):
             raise SceneFileError(f"'{phrase.text}' needs object positions; the scene gives none for some objects")
         if phrase.relation:
@@ -577,6 +644,8 @@ class _Resolver:
                 raise SceneFileError(f"'{phrase.text}' needs the position of the {self._noun(ref_phrase, 1)}")
             dist = {i: math.hypot(self.scene[i].xy[0] - rx, self.scene[i].xy[1] - ry) for i in candidates}
             return min(candidates, key=lambda i: (dist[i] if kind == "nearest" else -dist[i], i))
+        if phrase.superlative in ("largest", "smallest"):
+            return self._by_size(phrase, candidates)
         score = {
             "leftmost": lambda i: -self.scene[i].xy[1],
             "rightmost": lambda i: self.scene[i].xy[1],
@@ -592,29 +661,64 @@ class _Resolver:
         if not found:
             raise UnsatisfiableError(f"'{phrase.text}': the scene has no {self._noun(phrase, 1)}")
         colors = ", ".join(sorted({str(self.scene[i].color) for i in found}))
+        if len({self.scene[i].color for i in found}) == 1 and len({self.scene[i].size_class for i in found}) > 1:
+            raise UnsatisfiableError(
+                f"'{phrase.text}' could be any of {len(found)} {self._noun(phrase)} ({colors}); name its size"
+            )
         raise UnsatisfiableError(
-            f"'{phrase.text}' could be any of {len(found)} {phrase.type}s ({colors}); name its colour"
+            f"'{phrase.text}' could be any of {len(found)} {self._noun(phrase)} ({colors}); name its colour"
         )
 
+    def _by_size(self, phrase: Phrase, candidates: list[int]) -> int:
+        """ "the largest bin": the one object of the largest size class among those the
+        words fit (the smallest, for "smallest"); two of that size need another word."""
+        rank = {size: k for k, size in enumerate(SIZES)}
+        pick = max if phrase.superlative == "largest" else min
+        extreme = pick(rank[self.scene[i].size_class] for i in candidates)
+        best = [i for i in candidates if rank[self.scene[i].size_class] == extreme]
+        if len(best) > 1:
+            colors = ", ".join(sorted({str(self.scene[i].color) for i in best}))
+            raise UnsatisfiableError(
+                f"'{phrase.text}' could be any of {len(best)} {SIZES[extreme]} {self._noun(phrase)} ({colors}); name its colour")
+        return best[0]
+
     def one_bin(self, phrase: Phrase) -> int:
+        if phrase.superlative:  # "the largest bin", "the leftmost bin"
+            return self._select(phrase, self._matching(phrase, range(len(self.scene))))
         return self._unique(phrase, range(len(self.scene)))
 
     def pick(self, phrase: Phrase, cup: int) -> SubTaskSpec:
         """Pick ``cup``: every cup still on the table that the step's words fit matches."""
         if phrase.names_each_color:
             return self.pick_colored(cup)
-        pool = self._matching(Phrase(phrase.type, phrase.color), self.on_table)
+        # A step's words name the object's type: a phrase without a noun ("the blue
+        # ones", "everything") takes the picked object's; a size superlative ("the
+        # largest red block") names the size it chose where the rest would fit others.
+        obj_type = self.scene[cup].type if phrase.type == ANY else phrase.type
+        size = phrase.size
+        if phrase.superlative in ("largest", "smallest"):
+            size = self._size_if_needed(obj_type, phrase.color, cup)
+        pool = self._matching(Phrase(obj_type, phrase.color, size=size), self.on_table)
         self.on_table.discard(cup)
-        return SubTaskSpec("pick", "cup", phrase.color, cup, tuple(sorted(pool)))
+        return SubTaskSpec("pick", obj_type, phrase.color, cup, tuple(sorted(pool)), size)
 
     def pick_colored(self, cup: int) -> SubTaskSpec:
-        """Pick ``cup`` with words that name its colour ("pick up the red cup")."""
-        return self.pick(Phrase("cup", self.scene[cup].color), cup)
+        """Pick ``cup`` with words that name its colour ("pick up the red cup"), and its
+        size where a same-coloured one of the other size is on the table."""
+        o = self.scene[cup]
+        return self.pick(Phrase(o.type, o.color, size=self._size_if_needed(o.type, o.color, cup)), cup)
+
+    def _size_if_needed(self, obj_type: str, color: str | None, cup: int) -> str | None:
+        """``cup``'s size class where the words' type (and colour) on the table come in both sizes."""
+        sizes = {self.scene[i].size_class for i in self._matching(Phrase(obj_type, color), self.on_table)}
+        return self.scene[cup].size_class if len(sizes) > 1 else None
 
     def place(self, phrase: Phrase, bin_index: int) -> SubTaskSpec:
-        return SubTaskSpec("place", "bin", phrase.color, bin_index, (bin_index,))
+        if phrase.superlative:  # "the largest bin": the step names the bin it chose by its colour
+            return SubTaskSpec("place", "bin", self.scene[bin_index].color, bin_index, (bin_index,))
+        return SubTaskSpec("place", "bin", phrase.color, bin_index, (bin_index,), phrase.size)
 
-    @staticmethod
-    def _noun(phrase: Phrase, count: int = 2) -> str:
-        adjective = f"{phrase.color} " if phrase.color else ""
-        return f"{adjective}{phrase.type}{'s' if count != 1 else ''}"
+    def _noun(self, phrase: Phrase, count: int = 2) -> str:
+        adjective = "".join(f"{w} " for w in (phrase.size, phrase.color) if w)
+        noun = self.any_noun if phrase.type == ANY else phrase.type
+        return f"{adjective}{noun}{'s' if count != 1 else ''}"

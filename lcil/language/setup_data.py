@@ -95,7 +95,7 @@ def tagged_commands(n: int, seed: int, lexicon: G.Lexicon, colors: tuple[str, ..
     """``n`` generated sentences of every form, with gold tags."""
     rng = np.random.default_rng(seed)
     out = []
-    superlatives = tuple(V.SUPERLATIVES)
+    superlatives = V.POSITION_SUPERLATIVES
     for _ in range(n):
         form = int(rng.integers(6))
         if form == 0:

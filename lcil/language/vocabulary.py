@@ -41,10 +41,22 @@ NOUNS: dict[str, tuple[str, str]] = {
     "box": ("boxes", "bin"),
     "basket": ("baskets", "bin"),
     "container": ("containers", "bin"),
+    # The shapes axis's graspables (lcil.scene.objects.SHAPES).
+    "block": ("blocks", "block"),
+    "brick": ("bricks", "block"),
+    "cylinder": ("cylinders", "cylinder"),
 }
 PLURALS = {plural: singular for singular, (plural, _) in NOUNS.items()}
 CUP_NOUNS = tuple(n for n, (_, t) in NOUNS.items() if t == "cup")
 BIN_NOUNS = tuple(n for n, (_, t) in NOUNS.items() if t == "bin")
+TYPE_NOUNS = {t: tuple(n for n, (_, nt) in NOUNS.items() if nt == t) for t in dict.fromkeys(t for _, t in NOUNS.values())}
+
+# Size adjectives -> the size class they name (lcil.scene.objects.SIZES). A size word
+# stands before the colour: "the small blue cup", "all the large blocks".
+SIZE_WORDS: dict[str, str] = {"small": "small", "little": "small", "large": "large", "big": "large"}
+SIZE_SYNONYMS: dict[str, tuple[str, ...]] = {
+    size: tuple(w for w, s in SIZE_WORDS.items() if s == size) for size in dict.fromkeys(SIZE_WORDS.values())
+}
 
 # Colours the simulator has, and colour words the tagger should still tag JJ although
 # no scene contains them (so "the teal cup" fails as unsatisfiable, not as grammar).
@@ -121,6 +133,9 @@ SUPERLATIVES = {
     "farthest": "farthest",
     "furthest": "farthest",
 }
+POSITION_SUPERLATIVES = tuple(SUPERLATIVES)  # what the tagger's training commands use
+# By size class (the shapes axis): "the largest bin", "the smallest cup".
+SUPERLATIVES.update({"largest": "largest", "biggest": "largest", "smallest": "smallest"})
 
 # Word -> gold tag for every word the generator emits.
 TAGS: dict[str, str] = {}
@@ -130,6 +145,7 @@ for _words, _tag in (
     (tuple(NOUNS), "NN"),
     (tuple(PLURALS), "NNS"),
     (COLORS, "JJ"),
+    (tuple(SIZE_WORDS), "JJ"),
     (tuple(NUMBERS) + tuple(DIGITS), "CD"),
     (DETERMINERS + UNIVERSAL_DETERMINERS, "DT"),
     (PREDETERMINERS, "PDT"),

@@ -44,11 +44,15 @@ class DetectorInputError(ValueError):
 
 @dataclass(frozen=True)
 class Detection(Coloured):
-    type: str  # "cup" | "bin"
+    type: str  # "cup" | "bin" (| "block" | "cylinder": the shapes axis, a detector that knows them)
     color: str
     bbox: tuple[float, float, float, float]  # x1, y1, x2, y2 in [0, 1] (x right, y down)
     pixels: int
     point: tuple[float, float] = (0.0, 0.0)  # action point in [0, 1]: cup centre, bin's next free slot
+    # The size class and (a block's) yaw in the base frame, radians mod pi, where the
+    # detector measures them (:mod:`lcil.perception.footprint`); None where it does not.
+    size: str | None = None
+    yaw: float | None = None
 
 
 def pixels_per_metre(calibration, at_height: float = 0.0) -> float:
@@ -111,7 +115,7 @@ def in_frame(d: Detection, source, target) -> Detection:
     """Detection ``d`` of ``source``'s image as ``target`` would see it
     (:func:`lcil.scene.table_frame.move_object`)."""
     bbox, point = move_object(d.bbox, d.point, d.type, source, target)
-    return Detection(d.type, d.color, bbox, d.pixels, point)
+    return Detection(d.type, d.color, bbox, d.pixels, point, d.size, d.yaw)  # size and yaw are the table's own
 
 
 class ColorDetector(CalibratedDetector):

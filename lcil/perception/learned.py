@@ -37,9 +37,23 @@ from lcil.perception.detector import (
     slot_centres,
     too_thin_for_a_bin,
 )
-from lcil.scene.objects import BIN_OUTER_HALF, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, OBJECT_TYPES, decode_class
+from lcil.perception.footprint import size_class, top_face, top_height
+from lcil.scene.objects import (
+    BIN_OUTER_HALF,
+    COLOR_NAMES,
+    CUP_HEIGHT,
+    CUP_RADIUS,
+    OBJECT_TYPES,
+    SHAPES,
+    THESIS_TYPES,
+    decode_class,
+)
 
-CLASSES = 1 + len(OBJECT_TYPES) * len(COLOR_NAMES)  # 0: background; else the object table's class id
+# 0: background; else the object table's class id: every type's (cups and bins, and the
+# shapes axis's blocks and cylinders). A detector trained before the shapes axis labels
+# the thesis's 13 and still loads.
+CLASSES = 1 + len(OBJECT_TYPES) * len(COLOR_NAMES)
+THESIS_CLASSES = 1 + len(THESIS_TYPES) * len(COLOR_NAMES)
 WEIGHTS_FILE = "detector.pt"
 CUP_MIN_AREA = 0.4  # of a whole cup's top view: smaller cup parts are dropped
 CONFIG_FILE = "detector.json"
@@ -49,9 +63,16 @@ CONFIG_FILE = "detector.json"
 class NetConfig:
     width: int = 16  # channels of the first stage; later stages double it
     scale: int = 2  # input images are shrunk by this factor before the network
+    classes: int = CLASSES
 
     def to_dict(self) -> dict:
-        return {"width": self.width, "scale": self.scale, "classes": CLASSES}
+        return {"width": self.width, "scale": self.scale, "classes": self.classes}
+
+
+def _top_area(obj_type: str) -> float:
+    """The top face's area of ``obj_type`` at its small size, square metres."""
+    s = SHAPES[(obj_type, "small")]
+    return math.pi * s.half_x ** 2 if s.round else 4 * s.half_x * s.half_y
 
 
 def _block(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
@@ -75,7 +96,7 @@ class PixelNet(nn.Module):
         self.down2 = nn.Sequential(_block(2 * w, 4 * w, stride=2), _block(4 * w, 4 * w, dilation=2), _block(4 * w, 4 * w, dilation=4))
         self.up2 = _block(4 * w + 2 * w, 2 * w)
         self.up1 = _block(2 * w + w, w)
-        self.head = nn.Conv2d(w, CLASSES, 1)
+        self.head = nn.Conv2d(w, config.classes, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         s0 = self.stem(x)
@@ -126,9 +147,10 @@ class LearnedDetector(CalibratedDetector):
             raise FileNotFoundError(f"{folder} holds no trained detector ({WEIGHTS_FILE} and {CONFIG_FILE}); "
                                     "train one with `lcil train-detector`")
         saved = json.loads(meta.read_text())
-        if saved.get("classes") != CLASSES:
-            raise ValueError(f"{folder}: the detector labels {saved.get('classes')} classes, this lcil {CLASSES}")
-        config = NetConfig(width=int(saved["width"]), scale=int(saved["scale"]))
+        if saved.get("classes") not in (CLASSES, THESIS_CLASSES):
+            raise ValueError(f"{folder}: the detector labels {saved.get('classes')} classes; this lcil reads "
+                             f"{CLASSES} (every type) or {THESIS_CLASSES} (cups and bins, before the shapes axis)")
+        config = NetConfig(width=int(saved["width"]), scale=int(saved["scale"]), classes=int(saved["classes"]))
         model = PixelNet(config)
         model.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
         return cls(model, config, calibration)
@@ -159,7 +181,11 @@ class LearnedDetector(CalibratedDetector):
         # A cup's rim seen from above covers pi (r ppm(h))^2 pixels; a cup part under 40 %
         # of that is not trusted (what the network calls a cup there has mostly been a
         # distractor's highlight: 12 of 48 false cups on 240 varied scenes, no true one).
-        min_cup_area = CUP_MIN_AREA * math.pi * (cup_px / 2) ** 2
+        # A block or a cylinder is held to the same share of its small size's top.
+        min_part = {t: CUP_MIN_AREA * _top_area(t) * pixels_per_metre(camera, CUP_HEIGHT) ** 2 for t in ("block", "cylinder")}
+        min_part["cup"] = CUP_MIN_AREA * math.pi * (cup_px / 2) ** 2
+        max_side = {t: 1.6 * 2 * SHAPES[(t, "large")].radius * pixels_per_metre(camera, CUP_HEIGHT) for t in ("block", "cylinder")}
+        max_side["cup"] = 1.6 * cup_px
         cups, bins = [], []
         for cid in np.unique(labels):
             decoded = decode_class(int(cid)) if cid else None
@@ -170,23 +196,33 @@ class LearnedDetector(CalibratedDetector):
             for j in range(1, n):
                 x, y, bw, bh, area = (int(v) for v in stats[j])
                 if area < min_area or (obj_type == "bin" and max(bw, bh) < 0.55 * bin_px) or (
-                    obj_type == "cup" and (max(bw, bh) > 1.6 * cup_px or area < min_cup_area)
+                    obj_type != "bin" and (max(bw, bh) > max_side[obj_type] or area < min_part[obj_type])
                 ):
                     continue  # specks, or a part too small or too large for its class
                 bbox = (x / w, y / h, (x + bw) / w, (y + bh) / h)
-                if obj_type == "bin":
-                    points = cv2.findNonZero((comp[y : y + bh, x : x + bw] == j).astype(np.uint8)) + np.array([x, y], dtype=np.int32)
-                    hull = cv2.convexHull(points)
-                    if too_thin_for_a_bin(hull, bin_px):
-                        continue
-                    bins.append((Detection("bin", color, bbox, area), hull, int(cid)))
+                points = cv2.findNonZero((comp[y : y + bh, x : x + bw] == j).astype(np.uint8)) + np.array([x, y], dtype=np.int32)
+                hull = cv2.convexHull(points) if obj_type == "bin" else None
+                if hull is not None and too_thin_for_a_bin(hull, bin_px):
+                    continue
+                size, yaw = self._measure(obj_type, points, camera)  # only what is kept is measured
+                if hull is not None:
+                    bins.append((Detection("bin", color, bbox, area, size=size), hull, int(cid)))
                 else:
                     centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
-                    cups.append(Detection("cup", color, bbox, area, centre))
+                    cups.append(Detection(obj_type, color, bbox, area, centre, size, yaw))
         # a cup inside a bin is the bin's contents, as in the recorded tables
         free = [c for c in cups if not any(cv2.pointPolygonTest(hull, (c.point[0] * w, c.point[1] * h), False) >= 0 for _, hull, _ in bins)]
-        found = [Detection(b.type, b.color, b.bbox, b.pixels, self._next_free_slot(hull, labels, cid, camera)) for b, hull, cid in bins]
+        found = [Detection(b.type, b.color, b.bbox, b.pixels, self._next_free_slot(hull, labels, cid, camera), b.size)
+                 for b, hull, cid in bins]
         return found + free
+
+    @staticmethod
+    def _measure(obj_type: str, points: np.ndarray, camera) -> tuple[str | None, float | None]:
+        """The size class and (a block's) yaw of an outline's top face (:mod:`lcil.perception.footprint`)."""
+        face = top_face(points.reshape(-1, 2), camera, top_height(obj_type))
+        if face is None:
+            return None, None
+        return size_class(obj_type, face), (face.yaw if obj_type == "block" else None)
 
     @staticmethod
     def _next_free_slot(hull, labels, bin_class: int, camera) -> tuple[float, float]:

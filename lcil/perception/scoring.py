@@ -8,13 +8,14 @@ class. Unmatched detections are false positives.
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from lcil.scene.object_table import SLOT_FEATURES
-from lcil.scene.objects import COLOR_NAMES
+from lcil.scene.objects import decode_class
 
 MATCH_IOU = 0.5
 
@@ -46,7 +47,10 @@ class DetectionScore:
     ious: list[float] = field(default_factory=list)
     confusion: Counter = field(default_factory=Counter)  # (true class, detected class or 0 = missed)
     frames: int = 0
-    point_errors: dict[str, list[float]] = field(default_factory=lambda: {"cup": [], "bin": []})  # pixels
+    point_errors: dict[str, list[float]] = field(default_factory=lambda: {"cup": [], "bin": []})  # pixels; "cup": any graspable
+    sized: int = 0  # objects whose truth names a size class (the shapes axis)
+    wrong_size: int = 0  # of those, matched with the right class but another size (not counted as detected)
+    yaw_errors: list[float] = field(default_factory=list)  # degrees, blocks found with the right class and size
 
     @property
     def accuracy(self) -> float:
@@ -57,8 +61,11 @@ class DetectionScore:
         return float(np.mean(self.ious)) if self.ious else float("nan")
 
     def add(self, truth: list[tuple], found: list[tuple], image_size: tuple[int, int] | None = None) -> bool:
-        """Score one frame: ``truth`` and ``found`` are (class id, box[, action point]) lists;
-        with ``image_size`` (h, w) and points, action-point errors are kept in pixels.
+        """Score one frame: ``truth`` and ``found`` are (class id, box[, action point[, size
+        class, yaw]]) lists; with ``image_size`` (h, w) and points, action-point errors are
+        kept in pixels. Where a truth entry names a size class (the shapes axis), the
+        detection must name the same one to count as found; where it names a yaw (a
+        block), the detection's yaw error is kept (degrees, modulo a half turn).
         Returns whether the frame was clean: every object found, with its class, and
         nothing spurious."""
         from scipy.optimize import linear_sum_assignment
@@ -66,6 +73,7 @@ class DetectionScore:
         detected_before, false_positives_before = self.detected, self.false_positives
         self.frames += 1
         self.objects += len(truth)
+        self.sized += sum(1 for t in truth if len(t) > 3 and t[3] is not None)
         matched_truth, matched_found = set(), set()
         if truth and found:
             overlap = np.array([[iou(t[1], f[1]) for f in found] for t in truth])
@@ -75,13 +83,18 @@ class DetectionScore:
                     matched_truth.add(r)
                     matched_found.add(c)
                     self.confusion[(truth[r][0], found[c][0])] += 1
-                    if truth[r][0] == found[c][0]:
+                    size = truth[r][3] if len(truth[r]) > 3 else None
+                    if size is not None and truth[r][0] == found[c][0] and (len(found[c]) < 4 or found[c][3] != size):
+                        self.wrong_size += 1
+                    elif truth[r][0] == found[c][0]:
                         self.detected += 1
+                        if len(truth[r]) > 4 and truth[r][4] is not None and len(found[c]) > 4 and found[c][4] is not None:
+                            self.yaw_errors.append(abs(math.degrees(math.remainder(found[c][4] - truth[r][4], math.pi))))
                         self.ious.append(float(overlap[r, c]))
                         if image_size and len(truth[r]) > 2 and len(found[c]) > 2:
                             h, w = image_size
                             d = np.hypot((truth[r][2][0] - found[c][2][0]) * w, (truth[r][2][1] - found[c][2][1]) * h)
-                            self.point_errors["cup" if truth[r][0] <= len(COLOR_NAMES) else "bin"].append(float(d))
+                            self.point_errors["bin" if decode_class(truth[r][0])[0] == "bin" else "cup"].append(float(d))
         for r, t in enumerate(truth):
             if r not in matched_truth:
                 self.confusion[(t[0], 0)] += 1
@@ -104,7 +117,15 @@ class DetectionScore:
             for kind, e in self.point_errors.items()
             if e
         }
+        sizes = {}
+        if self.sized:
+            sizes = {"sized_objects": self.sized, "wrong_size": self.wrong_size}
+        if self.yaw_errors:
+            e = self.yaw_errors
+            sizes["yaw_error_deg"] = {"n": len(e), "median": float(np.median(e)), "p95": float(np.percentile(e, 95)),
+                                      "max": float(np.max(e))}
         return {
+            **sizes,
             "action_points": points,
             "frames": self.frames,
             "objects": self.objects,

@@ -22,3 +22,8 @@ def _learned(folder: str):
     from lcil.perception.learned import LearnedDetector
 
     return LearnedDetector.load(folder)
+
+
+def detector_name(detector: bool | str) -> str:
+    """How metrics name a detector choice: "hue", "truth" (ground-truth tables) or the folder."""
+    return "hue" if detector is True else "truth" if detector is False else str(detector)

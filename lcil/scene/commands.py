@@ -24,22 +24,29 @@ HOME_XY = (0.20, 0.0)
 
 @dataclass(frozen=True)
 class ObjectPhrase:
-    """What a command says about some objects: type, optional colour, how many.
+    """What a command says about some objects: type, optional colour and size, how many.
 
-    ``count`` is an int, or None for "all".
+    ``count`` is an int, or None for "all". ``size`` (a size class) is named only
+    where a scene holds the type in both sizes (the shapes axis).
     """
 
     type: str
     color: str | None = None
     count: int | None = 1
+    size: str | None = None
 
     def matches(self, scene: SceneSpec, index: int) -> bool:
         o = scene.objects[index]
-        return o.type == self.type and (self.color is None or o.color == self.color)
+        return o.type == self.type and (self.color is None or o.color == self.color) and (
+            self.size is None or o.size == self.size)
+
+    @property
+    def _adjectives(self) -> str:
+        return "".join(f"{w} " for w in (self.size, self.color) if w)
 
     def describe(self) -> str:
-        """The noun phrase: "the red cup", "all the cups", "two blue cups"."""
-        adjective = f"{self.color} " if self.color else ""
+        """The noun phrase: "the red cup", "all the cups", "two blue cups", "all the large blocks"."""
+        adjective = self._adjectives
         if self.count is None:
             return f"all the {adjective}{self.type}s"
         if self.count == 1:
@@ -47,13 +54,12 @@ class ObjectPhrase:
         return f"{NUMBER_WORDS[self.count]} {adjective}{self.type}s"
 
     def singular(self) -> str:
-        adjective = f"{self.color} " if self.color else ""
-        return f"the {adjective}{self.type}"
+        return f"the {self._adjectives}{self.type}"
 
 
 @dataclass(frozen=True)
 class SubTask:
-    """One atomic step: pick up a cup or place the held cup in a bin."""
+    """One atomic step: pick up a graspable or place the held one in a bin."""
 
     action: str  # "pick" | "place"
     phrase: ObjectPhrase  # the object as the instruction names it (count 1)
@@ -62,7 +68,8 @@ class SubTask:
 
     @property
     def text(self) -> str:
-        """Canonical instruction: "pick up the red cup" / "place it in the blue bin"."""
+        """Canonical instruction: "pick up the red cup" / "place it in the blue bin" /
+        "pick up the small green block"."""
         if self.action == "pick":
             return f"pick up {self.phrase.singular()}"
         return f"place it in {self.phrase.singular()}"
@@ -70,7 +77,8 @@ class SubTask:
 
 @dataclass(frozen=True)
 class Command:
-    """A sorting or kitting command: cups to move and the bin to move them to."""
+    """A sorting or kitting command: graspables to move and the bin to move them to
+    (``cups``: the phrases naming what to move, whatever its type)."""
 
     kind: str  # "sorting" | "kitting"
     cups: tuple[ObjectPhrase, ...]
@@ -93,9 +101,9 @@ def expand(command: Command, scene: SceneSpec) -> list[SubTask]:
         raise UnsatisfiableCommand(
             f"the command names {command.bin.singular()} but the scene has {len(bins)} matching bins"
         )
-    remaining = set(scene.loose_cups)
+    remaining = set(scene.loose_graspables)
     subtasks: list[SubTask] = []
-    place = ObjectPhrase("bin", command.bin.color)
+    place = ObjectPhrase("bin", command.bin.color, size=command.bin.size)
     for phrase in command.cups:
         candidates = sorted(
             (i for i in remaining if phrase.matches(scene, i)),
@@ -104,11 +112,11 @@ def expand(command: Command, scene: SceneSpec) -> list[SubTask]:
         n = len(candidates) if phrase.count is None else phrase.count
         if n == 0 or len(candidates) < n:
             raise UnsatisfiableCommand(
-                f"the command asks for {phrase.describe()} but the scene has {len(candidates)} such cups"
+                f"the command asks for {phrase.describe()} but the scene has {len(candidates)} such {phrase.type}s"
             )
-        pick = ObjectPhrase("cup", phrase.color)
+        pick = ObjectPhrase(phrase.type, phrase.color, size=phrase.size)
         for k, target in enumerate(candidates[:n]):
-            # Any cup still on the table that fits the words is a correct target.
+            # Any object still on the table that fits the words is a correct target.
             still_there = tuple(sorted(candidates[k:]))
             subtasks.append(SubTask("pick", pick, target, still_there))
             subtasks.append(SubTask("place", place, bins[0], (bins[0],)))
@@ -126,35 +134,62 @@ def satisfiable_commands(scene: SceneSpec, kind: str) -> list[Command]:
 
     Sorting: "put all the X cups in the Z bin"; kitting: "put n_X X cups (and n_Y Y cups)
     in the Z bin". X, Y and Z are optional colours; "the bin" without a colour only
-    when there is one bin. Only cups outside the bins are moved, and no more than the
-    bin has room for (a scene may start with cups in a bin).
+    when there is one bin. Only objects outside the bins are moved, and no more than
+    the bin has room for (a scene may start with cups in a bin).
+
+    With the shapes axis's objects the same templates name each type by its noun
+    ("put all the red blocks in the blue bin"), and a size where the scene holds a type
+    in both sizes ("put two large cylinders in the green bin"); a bin may be named by
+    its size alone where it is the only one of that size ("in the large bin"). A
+    thesis scene (cups of one size, bins of one size) gets the thesis's commands, in
+    the same order.
     """
-    cups = scene.loose_cups
-    cup_colors = sorted({scene.objects[i].color for i in cups})
-    count = {c: sum(scene.objects[i].color == c for i in cups) for c in cup_colors}
-    bins = [(ObjectPhrase("bin", scene.objects[i].color), scene.room(i)) for i in scene.bins]
+    loose = scene.loose_graspables
+    objects = scene.objects
+    types = sorted({objects[i].type for i in loose}, key=lambda t: (t != "cup", t))
+
+    def n_matching(p: ObjectPhrase) -> int:
+        return sum(p.matches(scene, i) for i in loose)
+
+    def of(t: str, attr: str) -> list[str]:
+        return sorted({getattr(objects[i], attr) for i in loose if objects[i].type == t})
+
+    sized = {t: of(t, "size") if len(of(t, "size")) > 1 else [] for t in types}
+    bins = [(ObjectPhrase("bin", objects[i].color), scene.room(i)) for i in scene.bins]
     if len(bins) == 1:
         bins.append((ObjectPhrase("bin", None), bins[0][1]))
+    bin_sizes = [objects[i].size for i in scene.bins]
+    if len(set(bin_sizes)) > 1:
+        bins += [(ObjectPhrase("bin", None, size=objects[i].size), scene.room(i)) for i in scene.bins
+                 if bin_sizes.count(objects[i].size) == 1]
     if kind == "sorting":
-        groups = [(ObjectPhrase("cup", c, None),) for c in cup_colors]
-        groups.append((ObjectPhrase("cup", None, None),))
+        groups = []
+        for t in types:
+            groups += [(ObjectPhrase(t, c, None),) for c in of(t, "color")]
+            groups += [(ObjectPhrase(t, None, None, size),) for size in sized[t]]
+            groups.append((ObjectPhrase(t, None, None),))
     elif kind == "kitting":
-        groups = [(ObjectPhrase("cup", None, n),) for n in range(1, len(cups) + 1)]
-        for c in cup_colors:
-            groups += [(ObjectPhrase("cup", c, n),) for n in range(1, count[c] + 1)]
-        for a in cup_colors:
-            for b in cup_colors:
-                if a < b:
-                    groups += [
-                        (ObjectPhrase("cup", a, na), ObjectPhrase("cup", b, nb))
-                        for na in range(1, count[a] + 1)
-                        for nb in range(1, count[b] + 1)
-                    ]
+        groups = []
+        for t in types:
+            groups += [(ObjectPhrase(t, None, n),) for n in range(1, n_matching(ObjectPhrase(t, None, None)) + 1)]
+            for c in of(t, "color"):
+                groups += [(ObjectPhrase(t, c, n),) for n in range(1, n_matching(ObjectPhrase(t, c, None)) + 1)]
+            for size in sized[t]:
+                groups += [(ObjectPhrase(t, None, n, size),) for n in range(1, n_matching(ObjectPhrase(t, None, None, size)) + 1)]
+        described = [(t, c) for t in types for c in of(t, "color")]
+        for k, a in enumerate(described):  # two kinds, each named once: "two blue cups and one red block"
+            for b in described[k + 1:]:
+                pa, pb = ObjectPhrase(a[0], a[1], None), ObjectPhrase(b[0], b[1], None)
+                groups += [
+                    (ObjectPhrase(a[0], a[1], na), ObjectPhrase(b[0], b[1], nb))
+                    for na in range(1, n_matching(pa) + 1)
+                    for nb in range(1, n_matching(pb) + 1)
+                ]
     else:
         raise ValueError(f"unknown command kind {kind!r}; expected 'sorting' or 'kitting'")
 
-    def moved(group) -> int:  # cups a group of phrases moves ("all the red cups": every loose red one)
-        return sum(p.count if p.count is not None else count[p.color] if p.color else len(cups) for p in group)
+    def moved(group) -> int:  # objects a group of phrases moves ("all the red cups": every loose red one)
+        return sum(p.count if p.count is not None else n_matching(p) for p in group)
 
     return [Command(kind, g, b) for g in groups for b, room in bins if moved(g) <= room]
 

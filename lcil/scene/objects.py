@@ -23,7 +23,12 @@ COLORS: dict[str, tuple[float, float, float]] = {
     "purple": (0.55, 0.20, 0.75),
 }
 COLOR_NAMES: tuple[str, ...] = tuple(COLORS)
-OBJECT_TYPES: tuple[str, ...] = ("cup", "bin")
+# Class ids follow this order (:func:`class_id`): the thesis's cup and bin come first,
+# so their ids (1-12) mean what they always have; the shapes axis adds the rest.
+OBJECT_TYPES: tuple[str, ...] = ("cup", "bin", "block", "cylinder")
+GRASPABLE_TYPES: tuple[str, ...] = ("cup", "block", "cylinder")
+THESIS_TYPES: tuple[str, ...] = ("cup", "bin")
+SIZES: tuple[str, ...] = ("small", "large")
 
 DEFAULT_CUP_COLORS: tuple[str, ...] = ("red", "green", "blue", "yellow")
 DEFAULT_BIN_COLORS: tuple[str, ...] = ("red", "green", "blue", "yellow")
@@ -48,6 +53,11 @@ BIN_SLOT_OFFSET = BIN_INNER_HALF / 2  # slot centres at (+-o, +-o) in the bin fr
 BIN_CAPACITY = 4
 
 # Reachable table region for object footprints (robot base at the origin, facing +x).
+# The shapes axis's objects (:data:`SHAPES`): a second cup, a solid cylinder and a
+# rectangular block in two sizes each, and a larger bin. Every graspable stands at least
+# 6 cm tall, so the hand holds it above a bin's 4 cm walls as it holds the thesis's cup.
+LARGE_BIN_INNER_HALF = 0.09
+
 WORKSPACE_X = (0.30, 0.68)
 WORKSPACE_Y = (-0.36, 0.36)
 
@@ -59,6 +69,62 @@ SPLITS = {"train": 0, "eval": 1}
 
 class SceneError(ValueError):
     """A scene description or scene request that cannot be built."""
+
+
+@dataclass(frozen=True)
+class Shape:
+    """One object type at one size, in its body frame (origin at the bottom centre).
+
+    ``half_x`` / ``half_y``: the footprint's half extents (a round object's radius
+    both; a block's long side along x); ``height``: its top above the table (a bin's
+    walls); ``inner_half``: a bin's inside half-width (0 for a graspable).
+    """
+
+    half_x: float
+    half_y: float
+    height: float
+    round: bool
+    inner_half: float = 0.0
+
+    @property
+    def radius(self) -> float:
+        """A circle about the origin that holds the footprint at any yaw."""
+        return self.half_x if self.round else math.hypot(self.half_x, self.half_y)
+
+    @property
+    def width(self) -> float:
+        """The extent the hand closes across: a round object's diameter, a block's short side."""
+        return 2 * min(self.half_x, self.half_y)
+
+    @property
+    def slot_offset(self) -> float:
+        """A bin's slot centres at (+-o, +-o) in its frame."""
+        return self.inner_half / 2
+
+
+SHAPES: dict[tuple[str, str], Shape] = {
+    ("cup", "large"): Shape(CUP_RADIUS, CUP_RADIUS, CUP_HEIGHT, True),  # the thesis's cup
+    ("cup", "small"): Shape(0.021, 0.021, 0.060, True),
+    ("cylinder", "small"): Shape(0.018, 0.018, 0.060, True),
+    ("cylinder", "large"): Shape(0.024, 0.024, 0.065, True),
+    ("block", "small"): Shape(0.0225, 0.015, 0.060, False),
+    ("block", "large"): Shape(0.030, 0.019, 0.065, False),
+    ("bin", "small"): Shape(BIN_OUTER_HALF, BIN_OUTER_HALF, BIN_WALL_HEIGHT, False, BIN_INNER_HALF),  # the thesis's bin
+    ("bin", "large"): Shape(
+        LARGE_BIN_INNER_HALF + BIN_WALL_THICKNESS, LARGE_BIN_INNER_HALF + BIN_WALL_THICKNESS, BIN_WALL_HEIGHT, False,
+        LARGE_BIN_INNER_HALF,
+    ),
+}
+# The size an object has where a scene description names none: the thesis's cup and
+# bin as they always were (a scene file written before sizes existed reads the same).
+DEFAULT_SIZE: dict[str, str] = {"cup": "large", "bin": "small", "block": "large", "cylinder": "large"}
+
+
+def check_size(size: str) -> str:
+    """Return ``size`` if it is a known size class, else raise a SceneError naming it."""
+    if size not in SIZES:
+        raise SceneError(f"unknown size {size!r}; known sizes: {', '.join(SIZES)}")
+    return size
 
 
 def check_color(color: str, allowed: tuple[str, ...] = COLOR_NAMES) -> str:
@@ -107,23 +173,36 @@ class Coloured:
 
 @dataclass(frozen=True)
 class ObjectSpec(Coloured):
-    """One object on the table: its type, colour and planar pose (x, y, yaw)."""
+    """One object on the table: its type, colour, planar pose (x, y, yaw) and size class
+    (empty: the type's :data:`DEFAULT_SIZE`)."""
 
     type: str
     color: str
     x: float
     y: float
     yaw: float = 0.0
+    size: str = ""
 
     def __post_init__(self) -> None:
         class_id(self.type, self.color)  # validates type and colour
+        object.__setattr__(self, "size", check_size(self.size or DEFAULT_SIZE[self.type]))
+
+    @property
+    def shape(self) -> Shape:
+        return SHAPES[(self.type, self.size)]
+
+    @property
+    def graspable(self) -> bool:
+        """What the hand picks up (every type but the bin)."""
+        return self.type in GRASPABLE_TYPES
 
     def bin_slot_xy(self, slot: int) -> tuple[float, float]:
         """World xy of slot 0..3 of this bin (2 x 2 grid in the bin's frame)."""
         if self.type != "bin":
             raise SceneError(f"{self.label} has no slots")
-        sx = BIN_SLOT_OFFSET * (1 if slot in (0, 1) else -1)
-        sy = BIN_SLOT_OFFSET * (1 if slot in (0, 2) else -1)
+        o = self.shape.slot_offset
+        sx = o * (1 if slot in (0, 1) else -1)
+        sy = o * (1 if slot in (0, 2) else -1)
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         return self.x + c * sx - s * sy, self.y + s * sx + c * sy
 
@@ -133,7 +212,7 @@ class ObjectSpec(Coloured):
             return False
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         dx, dy = x - self.x, y - self.y
-        return max(abs(c * dx + s * dy), abs(-s * dx + c * dy)) < BIN_INNER_HALF
+        return max(abs(c * dx + s * dy), abs(-s * dx + c * dy)) < self.shape.inner_half
 
 
 @dataclass(frozen=True)
@@ -148,24 +227,25 @@ class SceneSpec:
     world: Any = None
 
     @property
-    def cups(self) -> list[int]:
-        return [i for i, o in enumerate(self.objects) if o.type == "cup"]
+    def graspables(self) -> list[int]:
+        """The objects the hand can pick up: the cups (and the shapes axis's blocks and cylinders)."""
+        return [i for i, o in enumerate(self.objects) if o.graspable]
 
     @property
     def bins(self) -> list[int]:
         return [i for i, o in enumerate(self.objects) if o.type == "bin"]
 
     @property
-    def loose_cups(self) -> list[int]:
-        """The cups on the table outside every bin: what a command can move (a cup a
-        scene starts with inside a bin is that bin's contents)."""
+    def loose_graspables(self) -> list[int]:
+        """The graspables on the table outside every bin: what a command can move (a cup
+        a scene starts with inside a bin is that bin's contents)."""
         bins = [self.objects[i] for i in self.bins]
-        return [i for i in self.cups if not any(b.holds(self.objects[i].x, self.objects[i].y) for b in bins)]
+        return [i for i in self.graspables if not any(b.holds(self.objects[i].x, self.objects[i].y) for b in bins)]
 
     def room(self, bin_index: int) -> int:
-        """Free slots of a bin: its capacity less the cups the scene starts with in it."""
+        """Free slots of a bin: its capacity less the objects the scene starts with in it."""
         b = self.objects[bin_index]
-        return BIN_CAPACITY - sum(b.holds(self.objects[i].x, self.objects[i].y) for i in self.cups)
+        return BIN_CAPACITY - sum(b.holds(self.objects[i].x, self.objects[i].y) for i in self.graspables)
 
     def to_dict(self) -> dict[str, Any]:
         d = {
@@ -190,6 +270,7 @@ class SceneSpec:
                     x=float(o["x"]),
                     y=float(o["y"]),
                     yaw=float(o.get("yaw", 0.0)),
+                    size=o.get("size") or "",
                 )
                 for o in data["objects"]
             )
@@ -210,5 +291,6 @@ def point_to_bin_distance(x: float, y: float, b: ObjectSpec) -> float:
     """Distance from (x, y) to bin ``b``'s outer footprint (0 inside it)."""
     c, s = math.cos(b.yaw), math.sin(b.yaw)
     lx, ly = c * (x - b.x) + s * (y - b.y), -s * (x - b.x) + c * (y - b.y)
-    dx, dy = max(abs(lx) - BIN_OUTER_HALF, 0.0), max(abs(ly) - BIN_OUTER_HALF, 0.0)
+    h = b.shape.half_x
+    dx, dy = max(abs(lx) - h, 0.0), max(abs(ly) - h, 0.0)
     return math.hypot(dx, dy)

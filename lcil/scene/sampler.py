@@ -16,11 +16,14 @@ import numpy as np
 
 from lcil.scene.objects import (
     BIN_CAPACITY,
-    BIN_OUTER_HALF,
     COLOR_NAMES,
     CUP_RADIUS,
     DEFAULT_BIN_COLORS,
     DEFAULT_CUP_COLORS,
+    DEFAULT_SIZE,
+    GRASPABLE_TYPES,
+    SHAPES,
+    SIZES,
     WORKSPACE_X,
     WORKSPACE_Y,
     ObjectSpec,
@@ -30,11 +33,17 @@ from lcil.scene.objects import (
     check_color,
     point_to_bin_distance,
 )
-from lcil.scene.world import WorldConfig, sample_world
+from lcil.scene.world import SHAPES_STREAM, WorldConfig, sample_world
 
 # Free space the open gripper needs: its pads reach 5.2 cm from a cup's axis.
 MIN_CUP_CUP_DISTANCE = 0.09  # centre to centre
 MIN_CUP_BIN_CLEARANCE = 0.06  # cup centre to the bin's outer wall
+# Other graspables keep the same room beyond their own footprint's circle: 4 cm between
+# two footprints, 3.5 cm from a footprint to a bin's wall. A block's grasp has no yaw to
+# choose (across its short side), so that room is what keeps its pads off a neighbour:
+# the pads reach 6.4 cm from a large block's axis, against 7.6 + 2.5 cm to a cup's.
+MIN_GAP = MIN_CUP_CUP_DISTANCE - 2 * CUP_RADIUS
+MIN_BIN_GAP = MIN_CUP_BIN_CLEARANCE - CUP_RADIUS
 MIN_BIN_BIN_GAP = 0.03  # wall to wall
 
 MAX_CUPS = 4  # every cup must fit one bin's 2 x 2 slots (kitting puts all in one bin)
@@ -132,17 +141,31 @@ def sample_scene(seed: int, config: SceneConfig | None = None, split: str = "tra
     n_cups, n_bins = counts[rng.integers(len(counts))]
     bin_colors = [config.bin_colors[i] for i in rng.permutation(len(config.bin_colors))[:n_bins]]
     cup_colors = [config.cup_colors[i] for i in rng.integers(len(config.cup_colors), size=n_cups)]
+    grasp_kinds, bin_sizes = _kinds(seed, split, config.world, n_cups, n_bins)
+    graspables = list(zip(cup_colors, grasp_kinds))
+    bins_wanted = list(zip(bin_colors, bin_sizes))
 
     for _ in range(200):  # layouts; a failed layout restarts from an empty table
         bins: list[ObjectSpec] = []
         cups: list[ObjectSpec] = []
-        if _place_all(rng, bin_colors, bins, _sample_bin) and _place_all(
-            rng, cup_colors, cups, lambda r, c: _sample_cup(r, c, bins, cups)
+        if _place_all(rng, bins_wanted, bins, _sample_bin) and _place_all(
+            rng, graspables, cups, lambda r, c: _sample_cup(r, c, bins, cups)
         ):
             inside = _prefill(seed, split, config, bins) if config.prefill > 0 else []
             objects = tuple(cups + inside + bins)
             return SceneSpec(objects=objects, seed=seed, split=split, world=sample_world(config.world, objects, seed, split))
     raise SceneError(f"could not lay out {n_cups} cups and {n_bins} bins without collisions")
+
+
+def _kinds(seed: int, split: str, world: WorldConfig, n_graspables: int, n_bins: int):
+    """Each graspable's (type, size) and each bin's size: the thesis's cup and bin, or
+    (the shapes axis) drawn from a stream of their own, every type and size alike."""
+    if not world.shapes:
+        return [("cup", DEFAULT_SIZE["cup"])] * n_graspables, [DEFAULT_SIZE["bin"]] * n_bins
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), SPLITS[split], 6, SHAPES_STREAM]))
+    kinds = [(GRASPABLE_TYPES[int(rng.integers(len(GRASPABLE_TYPES)))], SIZES[int(rng.integers(len(SIZES)))])
+             for _ in range(n_graspables)]
+    return kinds, [SIZES[int(rng.integers(len(SIZES)))] for _ in range(n_bins)]
 
 
 PREFILL_MAX = BIN_CAPACITY - 1  # a bin keeps room for at least one more cup
@@ -166,11 +189,11 @@ def _prefill(seed: int, split: str, config: SceneConfig, bins: list[ObjectSpec])
     return out
 
 
-def _place_all(rng, colors, placed, sample_one) -> bool:
-    for color in colors:
+def _place_all(rng, wanted, placed, sample_one) -> bool:
+    for want in wanted:
         for _ in range(100):
-            obj = sample_one(rng, color)
-            if obj is not None and (obj.type == "cup" or bin_fits(obj, placed)):
+            obj = sample_one(rng, want)
+            if obj is not None and (obj.graspable or bin_fits(obj, placed)):
                 placed.append(obj)
                 break
         else:
@@ -178,33 +201,36 @@ def _place_all(rng, colors, placed, sample_one) -> bool:
     return True
 
 
-def _sample_bin(rng, color) -> ObjectSpec | None:
+def _sample_bin(rng, want) -> ObjectSpec | None:
+    color, size = want
     yaw = float(rng.uniform(0.0, math.pi / 2))  # a square bin repeats every 90 degrees
-    reach = bin_reach(yaw)
+    reach = bin_reach(yaw, size)
     x = float(rng.uniform(WORKSPACE_X[0] + reach, WORKSPACE_X[1] - reach))
     y = float(rng.uniform(WORKSPACE_Y[0] + reach, WORKSPACE_Y[1] - reach))
-    return ObjectSpec("bin", color, x, y, yaw)
+    return ObjectSpec("bin", color, x, y, yaw, size)
 
 
-def bin_reach(yaw: float) -> float:
+def bin_reach(yaw: float, size: str = DEFAULT_SIZE["bin"]) -> float:
     """Half the extent of a bin's footprint along x or y at ``yaw``."""
-    return BIN_OUTER_HALF * (abs(math.cos(yaw)) + abs(math.sin(yaw)))
+    return SHAPES[("bin", size)].half_x * (abs(math.cos(yaw)) + abs(math.sin(yaw)))
 
 
-def _sample_cup(rng, color, bins, cups) -> ObjectSpec | None:
-    x = float(rng.uniform(WORKSPACE_X[0] + CUP_RADIUS, WORKSPACE_X[1] - CUP_RADIUS))
-    y = float(rng.uniform(WORKSPACE_Y[0] + CUP_RADIUS, WORKSPACE_Y[1] - CUP_RADIUS))
+def _sample_cup(rng, want, bins, cups) -> ObjectSpec | None:
+    color, (obj_type, size) = want
+    r = SHAPES[(obj_type, size)].radius
+    x = float(rng.uniform(WORKSPACE_X[0] + r, WORKSPACE_X[1] - r))
+    y = float(rng.uniform(WORKSPACE_Y[0] + r, WORKSPACE_Y[1] - r))
     yaw = float(rng.uniform(-math.pi, math.pi))
-    if any(math.hypot(x - c.x, y - c.y) < MIN_CUP_CUP_DISTANCE for c in cups):
+    if any(math.hypot(x - c.x, y - c.y) < r + c.shape.radius + MIN_GAP for c in cups):
         return None
-    if any(point_to_bin_distance(x, y, b) < MIN_CUP_BIN_CLEARANCE for b in bins):
+    if any(point_to_bin_distance(x, y, b) < r + MIN_BIN_GAP for b in bins):
         return None
-    return ObjectSpec("cup", color, x, y, yaw)
+    return ObjectSpec(obj_type, color, x, y, yaw, size)
 
 
 def _bin_corners(b: ObjectSpec) -> list[tuple[float, float]]:
     c, s = math.cos(b.yaw), math.sin(b.yaw)
-    h = BIN_OUTER_HALF
+    h = b.shape.half_x
     return [(b.x + c * lx - s * ly, b.y + s * lx + c * ly) for lx, ly in ((h, h), (-h, h), (-h, -h), (h, -h))]
 
 

@@ -21,10 +21,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from lcil.scene.objects import BIN_WALL_HEIGHT, CUP_HEIGHT, decode_class
+from lcil.scene.objects import BIN_WALL_HEIGHT, CUP_HEIGHT, GRASPABLE_TYPES, SHAPES, SIZES, decode_class
 
-# The plane a box's corners are taken through, by object type (metres above the table).
-BOX_PLANE = {"cup": CUP_HEIGHT / 2, "bin": BIN_WALL_HEIGHT / 2}
+# The plane a box's corners are taken through, by object type (metres above the table):
+# half the thesis cup's height, half a bin's walls; the shapes axis's blocks and
+# cylinders at half their two sizes' mean height (6 and 6.5 cm).
+BOX_PLANE = {
+    **{t: sum(SHAPES[(t, s)].height for s in SIZES) / (2 * len(SIZES)) for t in GRASPABLE_TYPES},
+    "cup": CUP_HEIGHT / 2,
+    "bin": BIN_WALL_HEIGHT / 2,
+}
 
 
 def same_camera(a, b) -> bool:
@@ -59,7 +65,7 @@ def move_object(bbox: Sequence[float], point: Sequence[float], obj_type: str, so
     as :func:`move_box`, a cup's point its new box's centre, a bin's point (a slot on the
     table) through the table's plane."""
     box = move_box(bbox, obj_type, source, target)
-    if obj_type == "cup":
+    if obj_type in GRASPABLE_TYPES:
         return box, ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2)
     return box, tuple(float(v) for v in move_points([point], 0.0, source, target)[0])
 

@@ -36,16 +36,27 @@ import numpy as np
 from lcil.scene.look import CameraJitter, Distractor, Lighting, TableLook, WorldSpec, kelvin_rgb
 
 # The look's data types live in lcil.scene.look (the scene description reads them back).
-__all__ = ["AXES", "AXIS_CHOICES", "WORLDS", "WorldConfig", "sample_world", "in_world", "workspace_in_view",
+__all__ = ["AXES", "LOOK_AXES", "OBJECT_AXES", "ALL_AXES", "AXIS_CHOICES", "WORLDS", "SHAPES_STREAM", "WorldConfig", "sample_world", "in_world", "workspace_in_view",
            "describe_values", "CameraJitter", "Distractor", "Lighting", "TableLook", "WorldSpec", "kelvin_rgb"]
 
-from lcil.scene.objects import COLORS, CUP_RADIUS, SPLITS, WORKSPACE_X, WORKSPACE_Y, ObjectSpec, SceneError, point_to_bin_distance
+from lcil.scene.objects import COLORS, SPLITS, WORKSPACE_X, WORKSPACE_Y, ObjectSpec, SceneError, point_to_bin_distance
 
-AXES: tuple[str, ...] = ("lighting", "table", "camera", "clutter")
+# How a scene looks: the layout and the command stay the thesis world's.
+LOOK_AXES: tuple[str, ...] = ("lighting", "table", "camera", "clutter")
+# What is on the table: the objects change, so the layout is drawn anew
+# (:func:`lcil.scene.sampler.sample_scene`). ``shapes``: the cups, blocks and cylinders
+# of :data:`lcil.scene.objects.SHAPES` in two sizes, bins in two sizes.
+OBJECT_AXES: tuple[str, ...] = ("shapes",)
+AXES: tuple[str, ...] = (*LOOK_AXES, *OBJECT_AXES)
+# What ``--axis all`` and the ``varied`` preset turn on: the look axes. The shapes axis
+# joins them once the detector and the policy read its objects (issue 15's next step);
+# until then it is chosen on its own (``--axis shapes``).
+ALL_AXES: tuple[str, ...] = LOOK_AXES
 WORLDS: tuple[str, ...] = ("thesis", "varied")
 AXIS_CHOICES: tuple[str, ...] = (*AXES, "all")
 _STREAM = 6  # the scene seed's stream index for the world (0-5 are the layout, command, paraphrases, prefill)
-_SHADE_STREAM = len(AXES)  # the shade jitter's own sub-stream
+_SHADE_STREAM = 4  # the shade jitter's own sub-stream (0-3: the look axes)
+SHAPES_STREAM = 5  # the shapes axis's (which type and size each object is)
 
 
 @dataclass(frozen=True)
@@ -75,13 +86,18 @@ class WorldConfig:
             if axis not in (None,):
                 raise SceneError(f"--axis {axis} needs --world varied (the thesis world varies nothing)")
             return cls()
-        return cls("varied", AXES if axis in (None, "all") else (axis,))
+        return cls("varied", ALL_AXES if axis in (None, "all") else (axis,))
 
     @property
     def label(self) -> str:
         if self.name == "thesis":
             return "thesis"
-        return "varied" if self.axes == AXES else f"varied/{'+'.join(self.axes)}"
+        return "varied" if self.axes == ALL_AXES else f"varied/{'+'.join(self.axes)}"
+
+    @property
+    def shapes(self) -> bool:
+        """Whether the table holds the shapes axis's objects."""
+        return "shapes" in self.axes
 
 
 # --- the values each axis draws: (training range, held-out range) -----------------------
@@ -162,7 +178,7 @@ def sample_world(config: WorldConfig, objects: tuple[ObjectSpec, ...], seed: int
         return None
     unseen: list[str] = []
     parts: dict[str, Any] = {}
-    for k, axis in enumerate(AXES):
+    for k, axis in enumerate(LOOK_AXES):
         if axis not in config.axes:
             continue
         draw = _axis_draw(seed, split, k, axis)
@@ -179,11 +195,15 @@ def sample_world(config: WorldConfig, objects: tuple[ObjectSpec, ...], seed: int
 
 def in_world(scene, config: WorldConfig):
     """``scene`` (a :class:`lcil.scene.objects.SceneSpec` with its seed) as it looks in
-    world ``config``: the same objects and command, the look drawn from its seed."""
+    world ``config``: the same objects and command, the look drawn from its seed. The
+    shapes axis changes the objects themselves: its scenes come from the sampler
+    (``sample_scene(seed, SceneConfig(world=config))``), not from here."""
     from dataclasses import replace
 
     if scene.seed is None:
         raise SceneError("a scene needs its seed to be drawn in a world")
+    if config.shapes:
+        raise SceneError("the shapes axis draws its own objects: sample the scene with SceneConfig(world=...)")
     return replace(scene, world=sample_world(config, scene.objects, scene.seed, scene.split))
 
 
@@ -269,7 +289,7 @@ def _clutter_fits(d: Distractor, objects, placed) -> bool:
     if not (WORKSPACE_X[0] + r <= d.x <= WORKSPACE_X[1] - r and WORKSPACE_Y[0] + r <= d.y <= WORKSPACE_Y[1] - r):
         return False
     for o in objects:
-        if o.type == "cup" and math.hypot(d.x - o.x, d.y - o.y) < r + CUP_RADIUS + CLUTTER_CUP_GAP:
+        if o.graspable and math.hypot(d.x - o.x, d.y - o.y) < r + o.shape.radius + CLUTTER_CUP_GAP:
             return False
         if o.type == "bin" and point_to_bin_distance(d.x, d.y, o) < r + CLUTTER_BIN_GAP:
             return False

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lcil.scene.commands import HOME_XY
-from lcil.scene.objects import BIN_INNER_HALF, CUP_HEIGHT, CUP_RADIUS
+from lcil.scene.objects import CUP_HEIGHT, GRASPABLE_TYPES
 from lcil.scene.sampler import point_to_bin_distance
 
 if TYPE_CHECKING:
@@ -23,17 +23,18 @@ if TYPE_CHECKING:
 LIFT_CLEARANCE = 0.04  # a picked cup's bottom at least this high above the table
 UPRIGHT_TILT_DEG = 15.0  # a cup tilted more than this is lying, not standing
 RESTING_HEIGHT = 0.01  # metres: a standing cup's bottom is on the table, not on a wall or a cup
-PUT_DOWN_HEIGHT = 0.2 * CUP_HEIGHT  # below this, a released cup has been set down
+PUT_DOWN_HEIGHT = 0.2 * CUP_HEIGHT  # below this, a released cup has been set down (every graspable stands >= 6 cm)
 
 
 def cup_within_bin(sim: TableTop, cup: int, bin_index: int) -> bool:
-    """Seen from above, the cup's centre is inside the bin's walls (half a radius in)."""
+    """Seen from above, the graspable's centre is inside the bin's walls (half its
+    narrow half-width in)."""
     c = sim.object_state(cup).position
     b = sim.scene.objects[bin_index]
     dx, dy = c[0] - b.x, c[1] - b.y
     cos, sin = math.cos(b.yaw), math.sin(b.yaw)
     lx, ly = cos * dx + sin * dy, -sin * dx + cos * dy
-    return bool(max(abs(lx), abs(ly)) < BIN_INNER_HALF - 0.5 * CUP_RADIUS)
+    return bool(max(abs(lx), abs(ly)) < b.shape.inner_half - 0.25 * sim.scene.objects[cup].shape.width)
 
 
 def cup_in_bin(sim: TableTop, cup: int, bin_index: int) -> bool:
@@ -67,7 +68,7 @@ def place_failure(sim: TableTop, cup: int, bin_index: int) -> str | None:
 
 def held_cup(sim: TableTop) -> int | None:
     """The cup that passes the pick check (lifted, between both pads), if any."""
-    return next((cup for cup in sim.scene.cups if pick_failure(sim, cup) is None), None)
+    return next((cup for cup in sim.scene.graspables if pick_failure(sim, cup) is None), None)
 
 
 def released(sim: TableTop, cup: int, opening: float, released_opening: float) -> bool:
@@ -105,10 +106,10 @@ def put_down_outside(sim: TableTop, cup: int, bin_index: int) -> bool:
     )
 
 
-def fitting_objects(sim: TableTop, obj_type: str, color: str | None) -> list[int]:
-    """Free scene objects that words naming ``obj_type`` / ``color`` fit.
+def fitting_objects(sim: TableTop, obj_type: str, color: str | None, size: str | None = None) -> list[int]:
+    """Free scene objects that words naming ``obj_type`` / ``color`` (/ ``size``) fit.
 
-    Cups come nearest the gripper's home first: the target the recorded
+    Graspables come nearest the gripper's home first: the target the recorded
     demonstrations chose (:func:`lcil.scene.commands.expand`), so the oracle and
     the scorer agree with the data on which cup "the red cup" means.
     """
@@ -116,9 +117,9 @@ def fitting_objects(sim: TableTop, obj_type: str, color: str | None) -> list[int
     fits = [
         i
         for i, o in enumerate(sim.scene.objects)
-        if i in free and o.type == obj_type and (color is None or o.color == color)
+        if i in free and o.type == obj_type and (color is None or o.color == color) and (size is None or o.size == size)
     ]
-    if obj_type == "cup":
+    if obj_type in GRASPABLE_TYPES:
         objects = sim.scene.objects
         fits.sort(key=lambda i: math.hypot(objects[i].x - HOME_XY[0], objects[i].y - HOME_XY[1]))
     return fits

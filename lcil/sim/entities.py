@@ -1,7 +1,7 @@
-"""dm_control composer entities: the table arena, cups and bins (the robot: :mod:`lcil.sim.panda`).
+"""dm_control composer entities: the table arena, the graspables and bins (the robot: :mod:`lcil.sim.panda`).
 
-The arena is an MJCF file beside this module; cups and bins are generated here
-because their geometry follows the sizes in :mod:`lcil.scene.objects`.
+The arena is an MJCF file beside this module; cups, blocks, cylinders and bins are
+generated here because their geometry follows :data:`lcil.scene.objects.SHAPES`.
 """
 
 from __future__ import annotations
@@ -12,17 +12,19 @@ import os
 from dm_control import composer, mjcf
 
 from lcil.scene.objects import (
-    BIN_INNER_HALF,
-    BIN_OUTER_HALF,
-    BIN_WALL_HEIGHT,
     BIN_WALL_THICKNESS,
     COLORS,
     CUP_BOTTOM_THICKNESS,
-    CUP_HEIGHT,
-    CUP_RADIUS,
     CUP_WALL_SEGMENTS,
     CUP_WALL_THICKNESS,
+    DEFAULT_SIZE,
+    SHAPES,
+    ObjectSpec,
 )
+
+# Solid shapes are light (a painted foam or balsa block, ~0.06 kg at the large size):
+# the pads hold them by their top 2 cm, as they hold a cup.
+SOLID_DENSITY = 300
 
 _HERE = os.path.dirname(__file__)
 
@@ -43,25 +45,28 @@ class TableArena(composer.Arena):
 class Cup(composer.Entity):
     """An open cup: a bottom disc and a ring of wall boxes that start above the disc."""
 
-    def _build(self, color: str, name: str = "cup", rgb: tuple[float, float, float] | None = None) -> None:
+    def _build(self, color: str, name: str = "cup", rgb: tuple[float, float, float] | None = None,
+               size: str = DEFAULT_SIZE["cup"]) -> None:
         self._mjcf_root = mjcf.RootElement(model=name)
         self._mjcf_root.compiler.angle = "radian"
         body = self._mjcf_root.worldbody
         rgba = _rgba(color, rgb)
+        shape = SHAPES[("cup", size)]
+        radius, height = shape.half_x, shape.height
         half_bottom = CUP_BOTTOM_THICKNESS / 2
         body.add(
             "geom",
             name="bottom",
             type="cylinder",
-            size=[CUP_RADIUS, half_bottom],
+            size=[radius, half_bottom],
             pos=[0, 0, half_bottom],
             rgba=rgba,
             density=800,
         )
         # Wall boxes overlap slightly at the seams so the ring has no gaps.
         wall_z0 = CUP_BOTTOM_THICKNESS + 0.001
-        half_h = (CUP_HEIGHT - wall_z0) / 2
-        r_mid = CUP_RADIUS - CUP_WALL_THICKNESS / 2
+        half_h = (height - wall_z0) / 2
+        r_mid = radius - CUP_WALL_THICKNESS / 2
         half_w = r_mid * math.tan(math.pi / CUP_WALL_SEGMENTS) * 1.08
         for k in range(CUP_WALL_SEGMENTS):
             a = 2 * math.pi * k / CUP_WALL_SEGMENTS
@@ -81,23 +86,52 @@ class Cup(composer.Entity):
         return self._mjcf_root
 
 
+class Solid(composer.Entity):
+    """A solid graspable: a block (a box, its long side along x) or a standing cylinder."""
+
+    def _build(self, obj_type: str, color: str, size: str, name: str = "solid",
+               rgb: tuple[float, float, float] | None = None) -> None:
+        self._mjcf_root = mjcf.RootElement(model=name)
+        shape = SHAPES[(obj_type, size)]
+        half_h = shape.height / 2
+        extent = [shape.half_x, half_h] if shape.round else [shape.half_x, shape.half_y, half_h]
+        self._mjcf_root.worldbody.add(
+            "geom", name="body", type="cylinder" if shape.round else "box", size=extent, pos=[0, 0, half_h],
+            rgba=_rgba(color, rgb), density=SOLID_DENSITY,
+        )
+
+    @property
+    def mjcf_model(self):
+        return self._mjcf_root
+
+
+def graspable(obj: ObjectSpec, name: str, rgb: tuple[float, float, float] | None = None) -> composer.Entity:
+    """The entity for a graspable scene object, at its size."""
+    if obj.type == "cup":
+        return Cup(obj.color, name=name, rgb=rgb, size=obj.size)
+    return Solid(obj.type, obj.color, obj.size, name=name, rgb=rgb)
+
+
 class Bin(composer.Entity):
     """An open square bin, fixed to the table: four walls, the table is its floor."""
 
-    def _build(self, color: str, name: str = "bin", rgb: tuple[float, float, float] | None = None) -> None:
+    def _build(self, color: str, name: str = "bin", rgb: tuple[float, float, float] | None = None,
+               size: str = DEFAULT_SIZE["bin"]) -> None:
         self._mjcf_root = mjcf.RootElement(model=name)
         self._mjcf_root.compiler.angle = "radian"
         body = self._mjcf_root.worldbody
         rgba = _rgba(color, rgb)
+        shape = SHAPES[("bin", size)]
+        inner, outer = shape.inner_half, shape.half_x
         half_t = BIN_WALL_THICKNESS / 2
-        half_h = BIN_WALL_HEIGHT / 2
-        centre = BIN_INNER_HALF + half_t
+        half_h = shape.height / 2
+        centre = inner + half_t
         for k, (x, y, sx, sy) in enumerate(
             [
-                (centre, 0, half_t, BIN_OUTER_HALF),
-                (-centre, 0, half_t, BIN_OUTER_HALF),
-                (0, centre, BIN_INNER_HALF, half_t),
-                (0, -centre, BIN_INNER_HALF, half_t),
+                (centre, 0, half_t, outer),
+                (-centre, 0, half_t, outer),
+                (0, centre, inner, half_t),
+                (0, -centre, inner, half_t),
             ]
         ):
             body.add("geom", name=f"wall{k}", type="box", size=[sx, sy, half_h], pos=[x, y, half_h], rgba=rgba)
@@ -107,7 +141,7 @@ class Bin(composer.Entity):
             "geom",
             name="floor",
             type="box",
-            size=[BIN_INNER_HALF, BIN_INNER_HALF, 0.0005],
+            size=[inner, inner, 0.0005],
             pos=[0, 0, 0.0005],
             rgba=floor_rgba,
             contype=0,

@@ -15,7 +15,7 @@ from typing import Protocol
 
 import numpy as np
 
-from lcil.scene.objects import CUP_RADIUS
+from lcil.scene.objects import CUP_RADIUS, Shape
 from lcil.scene.robot import MAX_OPENING, NATURAL_YAW_OFFSET, VELOCITY_LIMIT
 from lcil.sim.ik import IKError, gripper_down
 from lcil.sim.table_top import HOME_TCP, HOME_YAW, TableTop
@@ -96,19 +96,37 @@ def closest_equivalent_yaw(yaw: float, reference: float) -> float:
     return yaw + math.pi * round((reference - yaw) / math.pi)
 
 
-def pick_waypoints(x: float, y: float, yaw: float | None = None) -> list[Waypoint]:
+# The open hand leaves 1.5 cm each side of what it closes on, at most its full stroke:
+# the thesis's 5 cm cup gets the whole 8 cm, a narrow block less, so its pads reach
+# less far towards a neighbour.
+OPEN_CLEARANCE = 0.015
+
+
+def pick_opening(shape: Shape) -> float:
+    """How wide the hand opens to come down around an object of ``shape``."""
+    return min(OPEN, shape.width + 2 * OPEN_CLEARANCE)
+
+
+def pick_waypoints(x: float, y: float, yaw: float | None = None, opening: float = OPEN) -> list[Waypoint]:
     yaw = natural_yaw(x, y) if yaw is None else yaw
     return [
-        Waypoint((x, y, APPROACH_Z), yaw, OPEN),  # over the cup, open
-        Waypoint((x, y, GRASP_Z), yaw, OPEN, seconds=1.0),  # descend around it
+        Waypoint((x, y, APPROACH_Z), yaw, opening),  # over the object, open
+        Waypoint((x, y, GRASP_Z), yaw, opening, seconds=1.0),  # descend around it
         Waypoint((x, y, GRASP_Z), yaw, CLOSED, seconds=0.6),  # close on the wall
         Waypoint((x, y, CARRY_Z), yaw, CLOSED, seconds=1.0),  # lift clear of everything
     ]
 
 
-def grasp_yaw(x: float, y: float, neighbours: list) -> float:
-    """The closing axis for a cup at (x, y): the wrist's natural yaw, unless the open
-    hand's pads would come down on a neighbouring cup; then the yaw (within 60 degrees
+def block_grasp_yaw(x: float, y: float, block_yaw: float) -> float:
+    """The closing axis for a block at (x, y) turned ``block_yaw``: across its short
+    side (the block's y axis), the half turn of it nearer the wrist's natural yaw."""
+    return closest_equivalent_yaw(block_yaw + math.pi / 2, natural_yaw(x, y))
+
+
+def grasp_yaw(x: float, y: float, neighbours: list, radii: list | None = None, opening: float = OPEN) -> float:
+    """The closing axis for a round object at (x, y): the wrist's natural yaw, unless the
+    open hand's pads would come down on a neighbour (its centre, and the radius of a
+    circle round its footprint: a cup's by default); then the yaw (within 60 degrees
     of it, the hand being symmetric under a half turn) that keeps them farthest away.
 
     The Panda's open pads reach 7 cm from the cup's axis along the closing axis (4 cm
@@ -119,15 +137,16 @@ def grasp_yaw(x: float, y: float, neighbours: list) -> float:
         return natural
     centre = np.array([x, y])
     offsets = np.asarray(neighbours, dtype=float).reshape(-1, 2) - centre
+    reach = np.full(len(offsets), CUP_RADIUS) if radii is None else np.asarray(radii, dtype=float)
 
     def clearance(yaw: float) -> float:
         axis, across = np.array([math.cos(yaw), math.sin(yaw)]), np.array([-math.sin(yaw), math.cos(yaw)])
         along = np.abs(offsets @ axis)
         side = np.abs(offsets @ across)
         # Distance from each neighbour's axis to the nearest pad (a rectangle along the axis).
-        dx = np.maximum(0.0, np.maximum(OPEN / 2 - along, along - (OPEN / 2 + PAD_THICKNESS)))
+        dx = np.maximum(0.0, np.maximum(opening / 2 - along, along - (opening / 2 + PAD_THICKNESS)))
         dy = np.maximum(0.0, side - PAD_HALF_WIDTH)
-        return float(np.min(np.hypot(dx, dy)) - CUP_RADIUS)
+        return float(np.min(np.hypot(dx, dy) - reach))
 
     if clearance(natural) >= PAD_CLEARANCE:
         return natural
@@ -161,10 +180,16 @@ class ScriptedExpert:
         raise ValueError(f"unknown sub-task action {subtask.action!r}; expected 'pick' or 'place'")
 
     def _plan_pick(self, cup: int) -> Plan:
-        pos = self.sim.object_state(cup).position
-        x, y = float(pos[0]), float(pos[1])
-        others = [o.position[:2] for i, o in self.sim.free_objects() if i != cup and o.spec.type == "cup"]
-        return self.plan_waypoints(pick_waypoints(x, y, grasp_yaw(x, y, others)))
+        state = self.sim.object_state(cup)
+        x, y = float(state.position[0]), float(state.position[1])
+        shape = state.spec.shape
+        opening = pick_opening(shape)
+        if shape.round:
+            others = [(o.position[:2], o.spec.shape.radius) for i, o in self.sim.free_objects() if i != cup and o.spec.graspable]
+            yaw = grasp_yaw(x, y, [p for p, _ in others], [r for _, r in others], opening)
+        else:  # the block's own yaw, as it lies now (a push may have turned it)
+            yaw = block_grasp_yaw(x, y, math.atan2(state.xmat[1, 0], state.xmat[0, 0]))
+        return self.plan_waypoints(pick_waypoints(x, y, yaw, opening))
 
     def _plan_place(self, bin_index: int) -> Plan:
         slot = self.sim.free_slot(bin_index)

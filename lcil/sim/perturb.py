@@ -107,7 +107,7 @@ def spare_color(kind: str, facts: CommandFacts, scene, seed: int) -> str | None:
     if facts.grows:
         if facts.grow_color:
             return facts.grow_color
-        return _rng(seed, kind).choice(sorted({scene.objects[i].color for i in scene.cups}))
+        return _rng(seed, kind).choice(sorted({scene.objects[i].color for i in scene.graspables}))
     others = [c for c in COLOR_NAMES if c not in facts.named_colors]
     return str(_rng(seed, kind).choice(others))
 
@@ -280,7 +280,7 @@ class Perturber:
         if not self.facts.grows and self.facts.uncoloured:
             # "one cup" fits any cup: put the new one beyond those the command still wants,
             # so that leaving it alone is what choosing the nearest cup does.
-            far = max((_home_distance(sim.object_state(c).position) for c in sim.scene.cups), default=0.0)
+            far = max((_home_distance(sim.object_state(c).position) for c in sim.scene.graspables), default=0.0)
         bins = [sim.scene.objects[b] for b in sim.scene.bins]
         # Not right by a bin, where it would look like a cup a place dropped.
         spot = self._spot(sim, lambda: _uniform_table(self.rng), exclude=set(), clear_of_arm=True,
@@ -311,7 +311,7 @@ class Perturber:
             return False
         if not (WORKSPACE_Y[0] + CUP_RADIUS <= y <= WORKSPACE_Y[1] - CUP_RADIUS):
             return False
-        for i in sim.scene.cups:
+        for i in sim.scene.graspables:
             if i in exclude:
                 continue
             q = sim.object_state(i).position
@@ -336,7 +336,7 @@ class Perturber:
         reach = bin_reach(spec.yaw)
         if not (WORKSPACE_X[0] + reach <= x <= WORKSPACE_X[1] - reach and WORKSPACE_Y[0] + reach <= y <= WORKSPACE_Y[1] - reach):
             return False
-        for i in sim.scene.cups:
+        for i in sim.scene.graspables:
             if i == held or checks.cup_within_bin(sim, i, b):
                 continue
             q = sim.object_state(i).position

@@ -16,20 +16,11 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from lcil.scene.objects import (
-    BIN_OUTER_HALF,
-    BIN_SLOT_OFFSET,
-    BIN_WALL_HEIGHT,
-    CUP_HEIGHT,
-    CUP_RADIUS,
-    ObjectSpec,
-    SceneError,
-    SceneSpec,
-)
+from lcil.scene.objects import ObjectSpec, SceneError, SceneSpec, Shape
 from lcil.scene.object_table import build_table
 from lcil.scene.robot import MAX_OPENING, NATURAL_YAW_OFFSET, REST_POSTURE
 from lcil.sim import checks
-from lcil.sim.entities import Bin, Cup, Distractor, TableArena
+from lcil.sim.entities import Bin, Cup, Distractor, TableArena, graspable
 from lcil.sim.ik import ArmIK, gripper_down
 from lcil.sim.panda import DEFAULT_VISUAL, Panda
 from lcil.sim.render import OffscreenRenderer
@@ -95,12 +86,12 @@ class TableTop:
         apply_world(self.arena, world)
         for i, obj in enumerate(scene.objects):
             rgb = None if world is None else world.shade(i)
-            if obj.type == "cup":
-                entity = Cup(obj.color, name=f"cup{i}", rgb=rgb)
+            if obj.graspable:
+                entity = graspable(obj, name=f"{obj.type}{i}", rgb=rgb)
                 frame = self.arena.add_free_entity(entity)
                 self._cup_entities[i] = entity
             else:
-                entity = Bin(obj.color, name=f"bin{i}", rgb=rgb)
+                entity = Bin(obj.color, name=f"bin{i}", rgb=rgb, size=obj.size)
                 frame = self.arena.attach(entity)
                 self._bin_entities[i] = entity
             frame.pos = [obj.x, obj.y, 0.0]
@@ -261,13 +252,13 @@ class TableTop:
         body = self._body_ids[index]
         pos = self.data.xpos[body].copy()
         xmat = self.data.xmat[body].reshape(3, 3).copy()
-        return ObjectState(spec, pos, xmat, self.project_bbox(spec.type, pos, xmat))
+        return ObjectState(spec, pos, xmat, self.project_bbox(spec.shape, pos, xmat))
 
     def objects(self) -> list[ObjectState]:
         return [self.object_state(i) for i in range(len(self.scene.objects))]
 
     def free_objects(self) -> list[tuple[int, ObjectState]]:
-        """(index, state) of the bins and of the cups outside every bin.
+        """(index, state) of the bins and of the graspables outside every bin.
 
         This is what the object table lists: a cup put away in a bin is part of the
         bin's contents, not a candidate for the next pick (and, in the bin's own
@@ -275,7 +266,7 @@ class TableTop:
         """
         out = []
         for i, o in enumerate(self.scene.objects):
-            if o.type == "cup" and any(checks.cup_within_bin(self, i, b) for b in self.scene.bins):
+            if o.graspable and any(checks.cup_within_bin(self, i, b) for b in self.scene.bins):
                 continue
             out.append((i, self.object_state(i)))
         return out
@@ -307,10 +298,10 @@ class TableTop:
         row = 0.5 * self.camera.height - f * local[:, 1] / depth
         return np.stack([col, row], axis=1)
 
-    def project_bbox(self, obj_type: str, pos: np.ndarray, xmat: np.ndarray, table_frame: bool = False) -> np.ndarray:
-        """Tight box around the object's projected outline, normalised to [0, 1] (in the
-        table's frame with ``table_frame``, as :meth:`project`)."""
-        points = _outline(obj_type) @ xmat.T + pos
+    def project_bbox(self, shape: Shape, pos: np.ndarray, xmat: np.ndarray, table_frame: bool = False) -> np.ndarray:
+        """Tight box around the outline of an object of ``shape``, projected and normalised
+        to [0, 1] (in the table's frame with ``table_frame``, as :meth:`project`)."""
+        points = _outline(shape) @ xmat.T + pos
         pix = self.project(points, table_frame)
         size = np.array([self.camera.width, self.camera.height], dtype=float)
         lo = np.clip(pix.min(axis=0) / size, 0.0, 1.0)
@@ -322,7 +313,7 @@ class TableTop:
     def object_table(self) -> tuple[np.ndarray, list[int]]:
         """The object table F from ground truth, and the scene object of each filled slot."""
         free = self.free_objects()
-        boxes = [self.project_bbox(o.spec.type, o.position, o.xmat, table_frame=True) for _, o in free]
+        boxes = [self.project_bbox(o.spec.shape, o.position, o.xmat, table_frame=True) for _, o in free]
         table, order = build_table(
             [o.spec.class_id for _, o in free], boxes, [self.action_point(i, table_frame=True) for i, _ in free]
         )
@@ -330,24 +321,25 @@ class TableTop:
 
     def free_slot(self, bin_index: int, ignore: int | None = None) -> int | None:
         """The free slot of the bin nearest the robot's base (the expert's choice), or
-        None when all four hold a cup. A cup held above the bin does not count, nor cup
-        ``ignore`` (the one being put there, wherever it is)."""
+        None when all four hold an object. An object held above the bin does not count,
+        nor object ``ignore`` (the one being put there, wherever it is)."""
         b = self.scene.objects[bin_index]
-        cups = [self.object_state(i).position for i in self.scene.cups if i != ignore]
+        held = [self.object_state(i).position for i in self.scene.graspables if i != ignore]
+        near = 0.8 * b.shape.slot_offset
         free = []
         for slot in range(4):
             x, y = b.bin_slot_xy(slot)
-            if all(math.hypot(c[0] - x, c[1] - y) > 0.8 * BIN_SLOT_OFFSET or c[2] > 0.02 for c in cups):
+            if all(math.hypot(c[0] - x, c[1] - y) > near or c[2] > 0.02 for c in held):
                 free.append((math.hypot(x, y), slot))
         return min(free)[1] if free else None
 
     def action_point(self, index: int, table_frame: bool = False) -> np.ndarray:
         """Where the gripper acts on an object, in normalised image coordinates (of the
-        table's frame with ``table_frame``): a cup's box centre; the table-level centre
-        of a bin's next free slot (its centre if full)."""
+        table's frame with ``table_frame``): a graspable's box centre; the table-level
+        centre of a bin's next free slot (its centre if full)."""
         o = self.object_state(index)
-        if o.spec.type == "cup":
-            box = self.project_bbox(o.spec.type, o.position, o.xmat, table_frame) if table_frame else o.bbox
+        if o.spec.graspable:
+            box = self.project_bbox(o.spec.shape, o.position, o.xmat, table_frame) if table_frame else o.bbox
             return np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
         slot = self.free_slot(index)
         x, y = o.spec.bin_slot_xy(slot) if slot is not None else (o.spec.x, o.spec.y)
@@ -357,8 +349,8 @@ class TableTop:
     # -- moving objects (perturbations: lcil.sim.perturb) -----------------------------
 
     def move_cup(self, index: int, x: float, y: float) -> None:
-        """Put cup ``index`` upright at (x, y) on the table, at rest (its scene pose follows:
-        "nearest the gripper's home" is judged where a cup was put down)."""
+        """Put graspable ``index`` upright at (x, y) on the table, unturned, at rest (its
+        scene pose follows: "nearest the gripper's home" is judged where it was put down)."""
         from dataclasses import replace
 
         self._set_free_body(self._body_ids[index], x, y)
@@ -370,7 +362,7 @@ class TableTop:
         """Shift bin ``index`` by (dx, dy) on the table, with the cups standing in it."""
         from dataclasses import replace
 
-        inside = [c for c in self.scene.cups if checks.cup_within_bin(self, c, index) and self.object_state(c).position[2] < 0.02]
+        inside = [c for c in self.scene.graspables if checks.cup_within_bin(self, c, index) and self.object_state(c).position[2] < 0.02]
         body = self._body_ids[index]
         self.model.body_pos[body, :2] += (dx, dy)
         spec = self.scene.objects[index]
@@ -413,13 +405,14 @@ class TableTop:
             self._renderer = None
 
 
-def _outline(obj_type: str) -> np.ndarray:
-    """Points on an object's outer surface in its body frame, for bounding boxes."""
-    if obj_type == "cup":
+def _outline(shape: Shape) -> np.ndarray:
+    """Points on an object's outer surface in its body frame, for bounding boxes: a round
+    object's foot and rim circles, a block's or a bin's eight corners."""
+    if shape.round:
         a = np.linspace(0, 2 * math.pi, 24, endpoint=False)
-        ring = np.stack([CUP_RADIUS * np.cos(a), CUP_RADIUS * np.sin(a)], axis=1)
+        ring = np.stack([shape.half_x * np.cos(a), shape.half_x * np.sin(a)], axis=1)
         return np.concatenate(
-            [np.column_stack([ring, np.zeros(len(a))]), np.column_stack([ring, np.full(len(a), CUP_HEIGHT)])]
+            [np.column_stack([ring, np.zeros(len(a))]), np.column_stack([ring, np.full(len(a), shape.height)])]
         )
-    h = BIN_OUTER_HALF
-    return np.array([[sx * h, sy * h, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, BIN_WALL_HEIGHT)])
+    hx, hy = shape.half_x, shape.half_y
+    return np.array([[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, shape.height)])

@@ -37,6 +37,14 @@ FRAMES_FILE = "frames.npz"
 @dataclass(frozen=True)
 class DetectorRecipe:
     scenes: int = 1000  # training scenes; two frames each (arm at home, arm over the table)
+    # Of the scenes: the share that also hold the shapes axis's objects (blocks, cylinders,
+    # small cups, both bin sizes) under the varied world's looks, and the network then
+    # labels every type (25 classes). 0 (the default): cups and bins only (13 classes),
+    # the recipe the look axes' figures were measured with: a detector that knows blocks
+    # and cylinders also takes clutter's boxes and cylinders for them (65 false
+    # positives against 21 under clutter, BENCHMARKS.md). For the shapes axis:
+    # ``--shapes 0.3 --scenes 1400`` (as many look-only scenes as the default, 980).
+    shapes: float = 0.0
     first_seed: int = 100_000  # training-split seeds, far from the recorder's
     steps: int = 14000
     batch_size: int = 16
@@ -66,6 +74,9 @@ def _scene_frames(job) -> tuple[np.ndarray, np.ndarray]:
     seed, recipe = job
     rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
     world = WorldConfig() if rng.random() < THESIS_SHARE else WorldConfig.preset("varied")
+    # Its own stream: with no shapes share the frames are the recipe before's.
+    if recipe.shapes > 0 and world.name == "varied" and np.random.default_rng([seed, 8]).random() < recipe.shapes / (1 - THESIS_SHARE):
+        world = WorldConfig("varied", (*world.axes, "shapes"))
     scene = sample_scene(seed, SceneConfig(prefill=PREFILL, world=world), split="train")
     sim = TableTop(scene, CameraConfig(recipe.image_height, recipe.image_width))
     try:
@@ -101,7 +112,7 @@ def _pose_arm(sim, rng) -> None:
         return
 
 
-RENDER_FIELDS = ("scenes", "first_seed", "scale", "image_height", "image_width")
+RENDER_FIELDS = ("scenes", "first_seed", "scale", "image_height", "image_width", "shapes")
 
 
 def make_data(recipe: DetectorRecipe, progress: bool = True) -> tuple[np.ndarray, np.ndarray]:
@@ -132,8 +143,9 @@ def _seeded_frames(job):
 
 
 def _render_key(recipe: DetectorRecipe) -> dict:
-    """The settings frames are rendered for: frames saved under other ones do not serve."""
-    return {f: getattr(recipe, f) for f in RENDER_FIELDS}
+    """The settings frames are rendered for: frames saved under other ones do not serve
+    (no shapes share: the key frames carried before the share existed)."""
+    return {f: getattr(recipe, f) for f in RENDER_FIELDS if f != "shapes" or recipe.shapes > 0}
 
 
 def save_frames(path: Path, images: np.ndarray, labels: np.ndarray, recipe: DetectorRecipe) -> None:
@@ -228,18 +240,27 @@ def _recolour_distractors(x, hard, rng, share: float):
     return x
 
 
+def recipe_classes(recipe: DetectorRecipe) -> int:
+    """The classes the recipe's network labels: every type's with a shapes share, else
+    the thesis's cups and bins."""
+    from lcil.perception.learned import CLASSES, THESIS_CLASSES
+
+    return CLASSES if recipe.shapes > 0 else THESIS_CLASSES
+
+
 def fit(images: np.ndarray, labels: np.ndarray, recipe: DetectorRecipe, log=print):
     """Train a PixelNet on the rendered set; returns the model and its per-step losses."""
     import torch
 
-    from lcil.perception.learned import CLASSES, NetConfig, PixelNet, to_input
+    from lcil.perception.learned import NetConfig, PixelNet, to_input
 
     torch.manual_seed(recipe.seed)
     rng = np.random.default_rng(recipe.seed)
-    model = PixelNet(NetConfig(recipe.width, recipe.scale)).train()
+    classes = recipe_classes(recipe)
+    model = PixelNet(NetConfig(recipe.width, recipe.scale, classes)).train()
     opt = torch.optim.Adam(model.parameters(), lr=recipe.lr)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=recipe.lr, total_steps=recipe.steps, pct_start=0.1)
-    weights = torch.from_numpy(class_weights(labels, CLASSES))
+    weights = torch.from_numpy(class_weights(labels, classes))
     losses, started = [], time.time()
     for step in range(recipe.steps):
         img, lab = _crops(images, labels, min(recipe.crop, labels.shape[1], labels.shape[2]), recipe.batch_size, rng,
@@ -289,7 +310,7 @@ def train_detector(recipe: DetectorRecipe, out: Path, progress: bool = True, fra
     model, losses = fit(images, labels, recipe, log=print if progress else None)
     t2 = time.time()
     torch.save(model.state_dict(), out / WEIGHTS_FILE)
-    meta = {**NetConfig(recipe.width, recipe.scale).to_dict(), "recipe": asdict(recipe), "images": int(len(images)),
+    meta = {**NetConfig(recipe.width, recipe.scale, recipe_classes(recipe)).to_dict(), "recipe": asdict(recipe), "images": int(len(images)),
             "frames": str(cached), "render_seconds": round(t1 - t0, 1), "train_seconds": round(t2 - t1, 1),
             "final_loss": round(float(np.mean(losses[-50:])), 5)}
     (out / CONFIG_FILE).write_text(json.dumps(meta, indent=2))

@@ -103,6 +103,12 @@ class LcilModel(nn.Module):
             head = slots[..., :1]
         else:
             k = (cls - 1).clamp_min(0)
+            if int(k.max()) >= c.n_types * c.n_colors:
+                raise ValueError(
+                    f"the object table holds class id {int(k.max()) + 1}, beyond this policy's {c.n_types} object types "
+                    f"x {c.n_colors} colours (the shapes axis's blocks and cylinders are ids 13-24: a policy for them "
+                    "needs --policy.n_types=4)"
+                )
             head = torch.cat(
                 [F.one_hot(k // c.n_colors, c.n_types), F.one_hot(k % c.n_colors, c.n_colors)], dim=-1
             ).to(table.dtype)

@@ -184,7 +184,7 @@ def test_move_bin_carries_the_cups_standing_in_it(small_settings):
     sim = TableTop(scene, small_settings.camera)
     try:
         expert = ScriptedExpert(sim)
-        cup, b = scene.cups[0], scene.bins[0]
+        cup, b = scene.graspables[0], scene.bins[0]
         for step in (ExpertStep("pick", cup), ExpertStep("place", b)):
             for a in expert.plan(step).actions:
                 sim.step(a)

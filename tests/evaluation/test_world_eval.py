@@ -63,3 +63,27 @@ def test_lcil_eval_scores_the_world_it_is_given(tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["world"] == "varied/lighting" and metrics["detector"] == "hue"
     assert metrics["overall"]["counts"]["commands"] == 2
+
+
+def test_the_runner_picks_the_size_the_words_name_and_the_scorer_checks_it():
+    """Two red blocks, one of each size: with ground-truth tables the oracle takes the
+    one the words name, and a step that names no size is not the command's expansion."""
+    from lcil.evaluation.scoring import score_command
+    from lcil.scene.commands import Command, ObjectPhrase
+    from lcil.scene.objects import ObjectSpec, SceneSpec
+
+    scene = SceneSpec(objects=(ObjectSpec("block", "red", 0.40, -0.02, 0.3, "small"), ObjectSpec("block", "red", 0.42, 0.20, 1.1, "large"),
+                               ObjectSpec("bin", "blue", 0.55, -0.22, 0.2, "small")), seed=0)
+    command = Command("kitting", (ObjectPhrase("block", "red", 1, "large"),), ObjectPhrase("bin", "blue"))
+    assert command.text == "put one large red block in the blue bin"
+    outcome = score_command(scene, command, "expert", detector=False)
+    assert outcome.completed and outcome.subtask_generation, outcome.failure
+    # The small block would be nearer the hand's home: the words, not the distance, chose.
+    from lcil.sim.checks import fitting_objects
+    from lcil.sim.table_top import TableTop
+
+    sim = TableTop(scene)
+    try:
+        assert fitting_objects(sim, "block", "red") == [0, 1] and fitting_objects(sim, "block", "red", "large") == [1]
+    finally:
+        sim.close()

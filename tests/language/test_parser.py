@@ -84,7 +84,7 @@ def test_commands_expand(command, expected):
         ("put the red cup and in the green bin", CommandSyntaxError, "after 'and'"),
         ("", CommandSyntaxError, "empty command"),
         ("put it", CommandSyntaxError, "expected a location such as 'in the blue bin' after 'it'"),
-        ("put the big cup in the green bin", CommandSyntaxError, "unknown word 'big'; colours are: red"),
+        ("put the shiny cup in the green bin", CommandSyntaxError, "unknown word 'shiny'; colours are: red"),
         ("put the red plate in the green bin", CommandSyntaxError, "unknown word 'plate'; objects are: cup"),
         ("put the red bowl in the green bin", CommandSyntaxError, "'bowl' is not an object"),
         ("put the red cup in the green cup", CommandSyntaxError, "a location must be a bin"),
@@ -132,7 +132,7 @@ def test_bounding_boxes_give_positions():
     "scene, message",
     [
         ({"things": []}, "a scene is"),
-        ({"objects": [{"type": "plate", "color": "red"}]}, "'type' must be 'cup' or 'bin'"),
+        ({"objects": [{"type": "plate", "color": "red"}]}, "'type' must be one of cup, bin, block, cylinder"),
         ({"objects": [{"type": "cup", "color": "chartreuse"}]}, "unknown colour 'chartreuse'"),
         ({"objects": [{"type": "cup", "color": "red", "position": ["a"]}]}, "unreadable position"),
     ],

@@ -2,6 +2,7 @@
 loading, the label map's reading into objects, and lcil eval with it."""
 
 import json
+import math
 import subprocess
 import sys
 from dataclasses import replace
@@ -10,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lcil.perception.learned import CLASSES, LearnedDetector, NetConfig, PixelNet, class_map
+from lcil.perception.learned import CLASSES, THESIS_CLASSES, LearnedDetector, NetConfig, PixelNet, class_map
 from lcil.perception.scoring import DetectionScore
 from lcil.scene.sampler import SceneConfig, sample_scene
 from lcil.scene.world import WorldConfig
@@ -107,7 +108,7 @@ def test_a_tiny_network_learns_saves_and_loads(data, tmp_path):
     assert np.mean(losses[-5:]) < np.mean(losses[:5])  # it learns
     folder = train_detector(TINY, tmp_path / "det", progress=False)
     meta = json.loads((folder / "detector.json").read_text())
-    assert meta["classes"] == CLASSES and meta["images"] == 4 and meta["recipe"]["steps"] == TINY.steps
+    assert meta["classes"] == THESIS_CLASSES and meta["images"] == 4 and meta["recipe"]["steps"] == TINY.steps  # no shapes share
     kept = folder / "frames.npz"
     assert kept.is_file()  # a second fit needs no rendering
     again = train_detector(replace(TINY, steps=5), tmp_path / "det2", progress=False, frames=kept)
@@ -120,7 +121,7 @@ def test_a_tiny_network_learns_saves_and_loads(data, tmp_path):
         image = sim.render()
         detector = loaded.with_calibration(sim.calibration())
         labels_map = detector.labels(image)
-        assert labels_map.shape == image.shape[:2] and labels_map.min() >= 0 and labels_map.max() < CLASSES
+        assert labels_map.shape == image.shape[:2] and labels_map.min() >= 0 and labels_map.max() < THESIS_CLASSES
         table, found = detector.object_table(image)
         assert table.shape == (6, 7) and len(found) <= 6
     finally:
@@ -173,3 +174,74 @@ def test_a_thin_strip_or_a_speck_in_an_object_class_is_no_object(monkeypatch):
         assert [(d.type, d.class_id) for d in detector.detect(sim.render())] == [("cup", cup_class)]
     finally:
         sim.close()
+
+
+def test_a_perfect_label_map_of_the_shapes_axis_reads_into_types_sizes_and_yaws(monkeypatch):
+    """Blocks and cylinders are classes of their own; the size class and a block's yaw
+    come from the outline's top face: all right on the simulator's own labels."""
+    import math
+
+    score = DetectionScore()
+    for seed in range(6):
+        scene = sample_scene(seed, SceneConfig(world=WorldConfig("varied", ("shapes", "camera"))), "eval")
+        sim = TableTop(scene)
+        try:
+            truth_map = class_map(sim.segmentation(), {i: o.class_id for i, o in enumerate(scene.objects)})
+            detector = LearnedDetector(PixelNet(NetConfig(4, 2)), NetConfig(4, 2), sim.calibration())
+            monkeypatch.setattr(detector, "labels", lambda image, m=truth_map: m)
+            truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i)), o.spec.size,
+                      math.atan2(o.xmat[1, 0], o.xmat[0, 0]) if o.spec.type == "block" else None)
+                     for i, o in sim.free_objects()]
+            found = [(d.class_id, d.bbox, d.point, d.size, d.yaw) for d in detector.detect(sim.render())]
+            score.add(truth, found, (sim.camera.height, sim.camera.width))
+        finally:
+            sim.close()
+    assert score.sized == score.objects >= 20 and score.wrong_size == 0
+    assert score.accuracy == 1.0 and score.false_positives == 0, score.confusion
+    assert {c for c, _ in score.confusion} & set(range(13, 25))  # blocks or cylinders among them
+    assert score.yaw_errors and np.percentile(score.yaw_errors, 95) < 6
+
+
+def test_a_detector_trained_before_the_shapes_axis_still_loads(tmp_path):
+    """13 classes (cups and bins): read as before, its objects measured all the same."""
+    import torch
+
+    from lcil.perception.learned import CONFIG_FILE, WEIGHTS_FILE
+
+    config = NetConfig(4, 2, THESIS_CLASSES)
+    torch.save(PixelNet(config).state_dict(), tmp_path / WEIGHTS_FILE)
+    (tmp_path / CONFIG_FILE).write_text(json.dumps({"width": 4, "scale": 2, "classes": THESIS_CLASSES}))
+    loaded = LearnedDetector.load(tmp_path)
+    assert loaded.config.classes == THESIS_CLASSES == 13 and CLASSES == 25
+    (tmp_path / CONFIG_FILE).write_text(json.dumps({"width": 4, "scale": 2, "classes": 7}))
+    with pytest.raises(ValueError, match="labels 7 classes"):
+        LearnedDetector.load(tmp_path)
+
+
+def test_a_wrong_size_is_not_found_and_a_yaw_error_is_kept():
+    score = DetectionScore()
+    box = (0.1, 0.1, 0.2, 0.2)
+    score.add([(13, box, (0.15, 0.15), "large", 0.1)], [(13, box, (0.15, 0.15), "small", 0.1)])
+    assert score.detected == 0 and score.wrong_size == 1 and score.false_positives == 0
+    score.add([(13, box, (0.15, 0.15), "large", 0.1)], [(13, box, (0.15, 0.15), "large", 0.1 + math.pi + 0.05)])
+    assert score.detected == 1 and score.yaw_errors == pytest.approx([math.degrees(0.05)])
+    assert score.as_dict()["sized_objects"] == 2
+
+
+def test_a_shapes_share_labels_every_type_and_trains_a_network_for_them(tmp_path):
+    """``--shapes``: some scenes hold blocks and cylinders, labelled with their own class
+    ids; the network then has a class for each (25), and what it finds carries a size."""
+    recipe = replace(TINY, shapes=0.8, first_seed=5)
+    images, labels = make_data(recipe, progress=False)
+    assert set(np.unique(labels)) & set(range(13, 25))  # scene 5 holds a block and two cylinders
+    folder = train_detector(recipe, tmp_path / "det", progress=False)
+    assert json.loads((folder / "detector.json").read_text())["classes"] == CLASSES
+    loaded = LearnedDetector.load(folder)
+    sim = TableTop(sample_scene(5, SceneConfig(world=WorldConfig("varied", ("shapes",))), "eval"))
+    try:
+        found = loaded.with_calibration(sim.calibration()).detect(sim.render())
+        assert all(d.size in ("small", "large") for d in found)  # measured, however few a tiny net finds
+    finally:
+        sim.close()
+    with pytest.raises(ValueError, match="rendered for other settings"):
+        load_frames(folder / "frames.npz", replace(recipe, shapes=0.3))

@@ -91,7 +91,7 @@ FULLISH = SceneSpec(
 
 
 def test_commands_move_only_loose_cups_and_only_as_many_as_the_bin_has_room_for():
-    assert FULLISH.loose_cups == [0, 1] and [FULLISH.room(b) for b in FULLISH.bins] == [1, 4]
+    assert FULLISH.loose_graspables == [0, 1] and [FULLISH.room(b) for b in FULLISH.bins] == [1, 4]
     for kind in ("sorting", "kitting"):
         for cmd in satisfiable_commands(FULLISH, kind):
             subs = expand(cmd, FULLISH)
@@ -123,4 +123,4 @@ def test_every_command_of_a_prefilled_scene_fits_its_bin(seed):
     subs = expand(cmd, scene)
     bin_index = subs[1].target
     assert len(subs) // 2 <= scene.room(bin_index)
-    assert {s.target for s in subs if s.action == "pick"} <= set(scene.loose_cups)
+    assert {s.target for s in subs if s.action == "pick"} <= set(scene.loose_graspables)

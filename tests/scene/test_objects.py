@@ -30,7 +30,7 @@ def test_scene_json_round_trip():
     )
     back = SceneSpec.from_dict(scene.to_dict())
     assert back == scene
-    assert back.cups == [0] and back.bins == [1]
+    assert back.graspables == [0] and back.bins == [1]
 
 
 def test_malformed_scene_description_is_a_scene_error():

@@ -17,7 +17,7 @@ from lcil.scene.sampler import (
 @pytest.mark.parametrize("seed", range(400))
 def test_scenes_follow_the_thesis_constraints(seed):
     scene = sample_scene(seed)
-    cups = [scene.objects[i] for i in scene.cups]
+    cups = [scene.objects[i] for i in scene.graspables]
     bins = [scene.objects[i] for i in scene.bins]
     assert 1 <= len(cups) <= 4 and 1 <= len(bins) <= 3 and len(scene.objects) <= 6
     assert len({b.color for b in bins}) == len(bins), "bin colours must be distinct"
@@ -46,7 +46,7 @@ def test_same_seed_same_scene_and_splits_differ():
 
 
 def test_all_count_combinations_occur():
-    seen = {(len(s.cups), len(s.bins)) for s in (sample_scene(i) for i in range(300))}
+    seen = {(len(s.graspables), len(s.bins)) for s in (sample_scene(i) for i in range(300))}
     assert seen == set(SceneConfig().counts())
 
 
@@ -54,7 +54,7 @@ def test_config_restricts_counts_and_colours():
     cfg = SceneConfig(min_cups=2, max_cups=2, min_bins=1, max_bins=1, cup_colors=("red",), bin_colors=("blue",))
     for seed in range(20):
         s = sample_scene(seed, cfg)
-        assert [s.objects[i].color for i in s.cups] == ["red", "red"]
+        assert [s.objects[i].color for i in s.graspables] == ["red", "red"]
         assert [s.objects[i].color for i in s.bins] == ["blue"]
 
 
@@ -92,11 +92,11 @@ def test_prefilled_bins_add_standing_cups_and_leave_the_rest_of_the_scene_as_it_
     full, seen = SceneConfig(prefill=1.0), set()
     for seed in range(60):
         plain, filled = sample_scene(seed), sample_scene(seed, full)
-        assert all(plain.room(b) == BIN_CAPACITY for b in plain.bins) and plain.loose_cups == plain.cups
-        assert [filled.objects[i] for i in filled.loose_cups + filled.bins] == [plain.objects[i] for i in plain.cups + plain.bins]
+        assert all(plain.room(b) == BIN_CAPACITY for b in plain.bins) and plain.loose_graspables == plain.graspables
+        assert [filled.objects[i] for i in filled.loose_graspables + filled.bins] == [plain.objects[i] for i in plain.graspables + plain.bins]
         for b in filled.bins:
             spec = filled.objects[b]
-            inside = [filled.objects[i] for i in filled.cups if spec.holds(filled.objects[i].x, filled.objects[i].y)]
+            inside = [filled.objects[i] for i in filled.graspables if spec.holds(filled.objects[i].x, filled.objects[i].y)]
             assert 1 <= len(inside) <= BIN_CAPACITY - 1 and filled.room(b) == BIN_CAPACITY - len(inside)
             slots = [min(range(4), key=lambda k: math.dist(spec.bin_slot_xy(k), (c.x, c.y))) for c in inside]
             assert len(set(slots)) == len(slots)

@@ -8,7 +8,7 @@ import pytest
 from lcil.scene import world as W
 from lcil.scene.objects import CUP_RADIUS, WORKSPACE_X, WORKSPACE_Y, SceneError, SceneSpec
 from lcil.scene.sampler import SceneConfig, point_to_bin_distance, sample_scene
-from lcil.scene.world import AXES, WorldConfig, in_world
+from lcil.scene.world import ALL_AXES, LOOK_AXES, WorldConfig, in_world
 
 
 def varied(axis=None) -> SceneConfig:
@@ -21,16 +21,16 @@ def test_the_thesis_world_adds_nothing_to_a_scene():
     assert WorldConfig.preset("thesis") == WorldConfig() and WorldConfig().label == "thesis"
 
 
-@pytest.mark.parametrize("axis", [*AXES, "all"])
+@pytest.mark.parametrize("axis", [*LOOK_AXES, "all"])
 @pytest.mark.parametrize("split", ["train", "eval"])
 def test_an_axis_changes_the_look_but_not_the_layout(axis, split):
     for seed in range(5):
         plain, dressed = sample_scene(seed, split=split), sample_scene(seed, varied(axis), split)
         assert dressed.objects == plain.objects  # same objects, poses, so the same command
         assert dressed.world == sample_scene(seed, varied(axis), split).world  # a function of the seed
-        on = AXES if axis == "all" else (axis,)
+        on = ALL_AXES if axis == "all" else (axis,)
         assert dressed.world.axes == on
-        for name in AXES:
+        for name in LOOK_AXES:
             value = getattr(dressed.world, name)
             assert (bool(value) if name == "clutter" else value is not None) == (name in on), name
         assert len(dressed.world.shades) == len(dressed.objects)  # every axis jitters the shades
@@ -38,7 +38,7 @@ def test_an_axis_changes_the_look_but_not_the_layout(axis, split):
 
 def test_each_axis_draws_the_same_values_whichever_other_axes_are_on():
     for seed in range(5):
-        alone = {a: sample_scene(seed, varied(a), "eval").world for a in AXES}
+        alone = {a: sample_scene(seed, varied(a), "eval").world for a in LOOK_AXES}
         both = sample_scene(seed, varied(), "eval").world
         assert both.lighting == alone["lighting"].lighting
         assert both.table == alone["table"].table

@@ -34,8 +34,8 @@ def test_pick_lifts_the_right_cup_and_place_leaves_it_in_the_bin(small_settings)
     sim = TableTop(scene, small_settings.camera)
     try:
         expert = ScriptedExpert(sim)
-        cup, bin_index = scene.cups[0], scene.bins[0]
-        others = {i: sim.object_state(i).position.copy() for i in scene.cups if i != cup}
+        cup, bin_index = scene.graspables[0], scene.bins[0]
+        others = {i: sim.object_state(i).position.copy() for i in scene.graspables if i != cup}
         for action in expert.plan(ExpertStep("pick", cup)).actions:
             sim.step(action)
         assert checks.pick_failure(sim, cup) is None
@@ -58,7 +58,7 @@ def test_failed_pick_is_detected(small_settings):
     sim = TableTop(scene, small_settings.camera)
     try:
         expert = ScriptedExpert(sim)
-        cup = scene.cups[0]
+        cup = scene.graspables[0]
         for action in expert.plan(ExpertStep("pick", scene.bins[0])).actions:  # grasp at the bin's centre instead
             sim.step(action)
         assert "was not lifted" in checks.pick_failure(sim, cup)

@@ -20,7 +20,7 @@ SEEDS = (1, 3, 8)  # seeded scenes whose commands place into a bin that starts w
 @pytest.mark.parametrize("seed", SEEDS)
 def test_the_expert_places_around_the_cups_a_bin_starts_with(seed):
     scene = sample_scene(seed, SETTINGS.scene)
-    inside = [i for i in scene.cups if i not in scene.loose_cups]
+    inside = [i for i in scene.graspables if i not in scene.loose_graspables]
     assert inside
     _, _, subtasks, _ = plan_scene(seed, SETTINGS)
     assert any(scene.room(s.target) < BIN_CAPACITY for s in subtasks if s.action == "place")
@@ -33,7 +33,7 @@ def test_the_expert_places_around_the_cups_a_bin_starts_with(seed):
         assert all(any(checks.cup_in_bin(sim, i, b) for b in scene.bins) for i in inside)  # they stand there
         table, objects = sim.object_table()
         assert not set(objects) & set(inside)  # a bin's contents are not table objects
-        assert int((table[:, 0] > 0).sum()) == len(scene.loose_cups) + len(scene.bins)
+        assert int((table[:, 0] > 0).sum()) == len(scene.loose_graspables) + len(scene.bins)
         for row, obj in zip(table, objects):
             spec = scene.objects[obj]
             if spec.type == "bin":

@@ -6,7 +6,7 @@ import pytest
 
 from lcil.demos.rollout import DemoSettings, record_command
 from lcil.scene.sampler import SceneConfig, sample_scene
-from lcil.scene.world import AXES, CAMERA_BOUNDS, CameraJitter, WorldConfig
+from lcil.scene.world import CAMERA_BOUNDS, LOOK_AXES, CameraJitter, WorldConfig
 from lcil.sim.camera import scene_camera, top_camera
 from lcil.sim.entities import TableArena
 from lcil.sim.table_top import CameraConfig, TableTop, _outline
@@ -35,7 +35,7 @@ def _model_parts(sim: TableTop) -> dict:
     }
 
 
-@pytest.mark.parametrize("axis", AXES)
+@pytest.mark.parametrize("axis", LOOK_AXES)
 def test_each_axis_changes_its_own_part_of_the_model_and_the_image(axis):
     seed = 2
     plain, dressed = TableTop(sample_scene(seed, split="eval"), SMALL), TableTop(sample_scene(seed, varied(axis), "eval"), SMALL)
@@ -81,7 +81,7 @@ def test_every_object_stays_in_view_of_the_moved_camera():
         assert workspace_in_view(scene.world.camera)
         cal = scene_camera(240, 320, scene.world)
         outlines = np.concatenate([
-            _outline(o.type) @ np.array([[np.cos(o.yaw), -np.sin(o.yaw), 0], [np.sin(o.yaw), np.cos(o.yaw), 0], [0, 0, 1]]).T
+            _outline(o.shape) @ np.array([[np.cos(o.yaw), -np.sin(o.yaw), 0], [np.sin(o.yaw), np.cos(o.yaw), 0], [0, 0, 1]]).T
             + [o.x, o.y, 0.0]
             for o in scene.objects
         ])
