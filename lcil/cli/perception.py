@@ -13,6 +13,7 @@ def cmd_detect(args) -> int:
 
     from lcil.evaluation.detection_bench import snapshot
     from lcil.perception.detector import draw
+    from lcil.scene.objects import DEFAULT_SIZE
 
     detector = True
     if args.detector != "hue":
@@ -30,10 +31,16 @@ def cmd_detect(args) -> int:
                 "command": shot.command,
                 "subtasks_done": shot.subtasks_done,
                 "detections": [
-                    {"slot": k, "type": d.type, "color": d.color, "bbox": d.bbox, "point": d.point}
+                    # size: as measured, or the type's default where the detector
+                    # measures none (as the table reads it); yaw: radians, a block's.
+                    {"slot": k, "type": d.type, "color": d.color, "bbox": d.bbox, "point": d.point,
+                     "size": d.size or DEFAULT_SIZE[d.type], "yaw": d.yaw}
                     for k, d in enumerate(shot.detections)
                 ],
-                "ground_truth": [{"type": o.spec.type, "color": o.spec.color, "bbox": o.bbox.tolist()} for o in shot.truth],
+                "ground_truth": [
+                    {"type": o.spec.type, "color": o.spec.color, "bbox": o.bbox.tolist(), "size": o.spec.size, "yaw": o.yaw}
+                    for o in shot.truth
+                ],
                 "object_table": shot.object_table.tolist(),
             },
             indent=2,

@@ -24,7 +24,7 @@ class EpisodeRecord:
     canonical_task: str  # the canonical wording of the same instruction
     target_slot: int  # object-table slot of the object acted on
     target_mask: np.ndarray  # (SLOTS,) 1 where an object fits the instruction
-    object_table: np.ndarray  # (SLOTS, 5) as seen at the start of the sub-task's pick
+    object_table: np.ndarray  # (SLOTS, SLOT_FEATURES) as seen at the start of the sub-task's pick
     states: np.ndarray  # (T, 8) float32
     actions: np.ndarray  # (T, 8) float32
     images: np.ndarray  # (T, H, W, 3) uint8

@@ -54,9 +54,7 @@ def evaluate_first_frames(scenes: int, first_seed: int = 0, split: str = "eval",
 
 def _size_and_yaw(o: ObjectState) -> tuple[str, float | None]:
     """An object's size class and, a block's, its yaw (the long side's, base frame)."""
-    import math
-
-    return o.spec.size, (math.atan2(o.xmat[1, 0], o.xmat[0, 0]) if o.spec.type == "block" else None)
+    return o.spec.size, o.yaw
 
 
 def evaluate_pick_starts(scenes: int, first_seed: int = 0, split: str = "eval", camera=None, world=None) -> DetectionScore:

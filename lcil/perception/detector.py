@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from lcil.scene.object_table import SLOTS, build_table
-from lcil.scene.objects import BIN_OUTER_HALF, BIN_SLOT_OFFSET, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, Coloured
+from lcil.scene.objects import BIN_OUTER_HALF, BIN_SLOT_OFFSET, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, DEFAULT_SIZE, Coloured
 from lcil.scene.table_frame import move_object, same_camera
 
 # OpenCV hue (0-180) bands around the palette's rendered hues (measured: red 0,
@@ -93,16 +93,21 @@ class CalibratedDetector:
         return self.in_table_frame(self.detect(image), *image.shape[:2])
 
     def object_table(self, image: np.ndarray) -> tuple[np.ndarray, list[Detection]]:
-        """The (6, 7) object table and the detections in slot order, both in the table's
-        frame (:meth:`in_table_frame`)."""
+        """The object table (SLOTS, SLOT_FEATURES) and the detections in slot order, both
+        in the table's frame (:meth:`in_table_frame`)."""
         detections = self.table_detections(image)[:SLOTS]
         table, order = table_of(detections)
         return table, [detections[i] for i in order]
 
 
 def table_of(detections: list[Detection]) -> tuple[np.ndarray, list[int]]:
-    """The object table of at most ``SLOTS`` detections, and the detection in each slot."""
-    return build_table([d.class_id for d in detections], [d.bbox for d in detections], [d.point for d in detections])
+    """The object table of at most ``SLOTS`` detections, and the detection in each slot.
+    A detector that does not measure sizes reads each type at its default size (the
+    thesis world's)."""
+    return build_table(
+        [d.class_id for d in detections], [d.bbox for d in detections], [d.point for d in detections],
+        [d.size or DEFAULT_SIZE[d.type] for d in detections], [d.yaw for d in detections],
+    )
 
 
 def _nominal_camera(height: int, width: int):

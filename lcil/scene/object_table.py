@@ -1,4 +1,5 @@
-"""The object table F (thesis 3.2.1): C zero-padded slots of [class, x1, y1, x2, y2, px, py].
+"""The object table F (thesis 3.2.1): C = 10 zero-padded slots of
+[class, x1, y1, x2, y2, px, py, size, yaw_c, yaw_s].
 
 Boxes and points are normalised to [0, 1] image coordinates (x to the right, y
 down) of the top camera at its nominal pose: where a world moves the camera, what it
@@ -9,6 +10,15 @@ is the free slot the next cup goes into. The thesis judged a place by the grippe
 being over the bin; lcil judges that the cup stands in the bin, and which of a
 bin's four slots is free is something only the image shows, so the table carries it.
 
+The shapes axis adds two more things the hand needs: the object's size class (0 small,
+1 large: a small cup takes a narrower opening, and commands name sizes) and, for an
+object whose grasp turns with it (a block, symmetric under a half turn), its yaw as
+the doubled angle on a circle in [0, 1]^2, ((1 + cos 2θ) / 2, (1 + sin 2θ) / 2): one
+point per physical pose, with no jump where θ wraps. Objects without a grasp yaw
+(round cups and cylinders; bins, whose action point already names the slot) get
+(0, 0), a point the circle never reaches. Every world has the same 10 slots (the
+crowd axis's most objects; other scenes pad), so datasets of all worlds merge.
+
 The same layout comes from simulator ground truth (recording) and from the
 detector (evaluation), with slots ordered by the same rule, so a policy trained
 on one sees the other unchanged.
@@ -16,14 +26,22 @@ on one sees the other unchanged.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
-SLOTS = 6  # C: the most objects a scene holds
-FIELDS = ("class", "x1", "y1", "x2", "y2", "px", "py")
+from lcil.scene.objects import SIZES
+
+SLOTS = 10  # C: the most objects a scene holds
+FIELDS = ("class", "x1", "y1", "x2", "y2", "px", "py", "size", "yaw_c", "yaw_s")
 SLOT_FEATURES = len(FIELDS)
 FEATURE_NAMES = tuple(f"slot{s}.{f}" for s in range(SLOTS) for f in FIELDS)
+# The layout before the shapes axis: 6 slots of class, box and action point. Policies
+# trained on it still serve scenes that fit it (the table cut to its first slots and
+# fields: :func:`cut_table`).
+THESIS_SLOTS, THESIS_FIELDS = 6, 7
+SIZE_FIELD, YAW_FIELDS = FIELDS.index("size"), slice(FIELDS.index("yaw_c"), FIELDS.index("yaw_s") + 1)
 
 
 def slot_order(class_ids: Sequence[int], bboxes: Sequence[Sequence[float]]) -> list[int]:
@@ -35,19 +53,40 @@ def box_centre(bbox: Sequence[float]) -> tuple[float, float]:
     return (bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2
 
 
+def yaw_columns(yaw: float | None) -> tuple[float, float]:
+    """(yaw_c, yaw_s) of an object turned ``yaw`` (radians; None: no grasp yaw)."""
+    if yaw is None:
+        return 0.0, 0.0
+    return (1.0 + math.cos(2.0 * yaw)) / 2.0, (1.0 + math.sin(2.0 * yaw)) / 2.0
+
+
+def table_yaw(row: Sequence[float]) -> float | None:
+    """The yaw a table row carries, radians in [-pi/2, pi/2) (None: none)."""
+    c, s = float(row[YAW_FIELDS.start]), float(row[YAW_FIELDS.start + 1])
+    if c == 0.0 and s == 0.0:
+        return None
+    yaw = math.remainder(math.atan2(2.0 * s - 1.0, 2.0 * c - 1.0) / 2.0, math.pi)
+    return yaw - math.pi if yaw >= math.pi / 2 else yaw  # remainder's ties land on +pi/2
+
+
 def build_table(
     class_ids: Sequence[int],
     bboxes: Sequence[Sequence[float]],
     points: Sequence[Sequence[float]] | None = None,
+    sizes: Sequence[str] | None = None,
+    yaws: Sequence[float | None] | None = None,
 ) -> tuple[np.ndarray, list[int]]:
     """Return (table (SLOTS, SLOT_FEATURES) float32, object index of each filled slot).
 
-    ``points`` are the action points; missing, each box's centre.
+    ``points`` are the action points (missing: each box's centre); ``sizes`` the size
+    classes (missing: all small, 0); ``yaws`` the grasp yaws (missing: none).
     """
-    if len(class_ids) != len(bboxes) or (points is not None and len(points) != len(bboxes)):
-        raise ValueError(f"{len(class_ids)} class ids, {len(bboxes)} boxes and {len(points or bboxes)} points")
-    if len(class_ids) > SLOTS:
-        raise ValueError(f"{len(class_ids)} objects do not fit the table's {SLOTS} slots")
+    n = len(class_ids)
+    for name, values in (("boxes", bboxes), ("points", points), ("sizes", sizes), ("yaws", yaws)):
+        if values is not None and len(values) != n:
+            raise ValueError(f"{n} class ids but {len(values)} {name}")
+    if n > SLOTS:
+        raise ValueError(f"{n} objects do not fit the table's {SLOTS} slots")
     points = points if points is not None else [box_centre(b) for b in bboxes]
     order = slot_order(class_ids, bboxes)
     table = np.zeros((SLOTS, SLOT_FEATURES), dtype=np.float32)
@@ -55,7 +94,31 @@ def build_table(
         table[slot, 0] = class_ids[i]
         table[slot, 1:5] = bboxes[i]
         table[slot, 5:7] = points[i]
+        table[slot, SIZE_FIELD] = SIZES.index(sizes[i]) if sizes is not None else 0
+        table[slot, YAW_FIELDS] = yaw_columns(yaws[i] if yaws is not None else None)
     return table, order
+
+
+class TableLayoutError(ValueError):
+    """An object table does not fit the layout asked for."""
+
+
+def cut_table(table, slots: int, fields: int):
+    """Tables (..., SLOTS * SLOT_FEATURES) -> (..., slots * fields): each table's first
+    ``slots`` slots and ``fields`` fields (an older layout, e.g. THESIS_SLOTS x
+    THESIS_FIELDS). Refused where a dropped slot holds an object: a policy with fewer
+    slots cannot see it. NumPy arrays and torch tensors alike."""
+    if not (1 <= slots <= SLOTS and 5 <= fields <= SLOT_FEATURES):
+        raise TableLayoutError(f"no layout of {slots} slots x {fields} fields within {SLOTS} x {SLOT_FEATURES}")
+    if table.shape[-1] != SLOTS * SLOT_FEATURES:
+        raise TableLayoutError(f"an object table has {SLOTS * SLOT_FEATURES} values; got {table.shape[-1]}")
+    rows = table.reshape(*table.shape[:-1], SLOTS, SLOT_FEATURES)
+    if (rows[..., slots:, 0] > 0).any():
+        raise TableLayoutError(
+            f"the scene holds more than {slots} objects, beyond a policy with {slots} slots (retrain it on "
+            f"the {SLOTS}-slot layout)"
+        )
+    return rows[..., :slots, :fields].reshape(*table.shape[:-1], slots * fields)
 
 
 def slot_mask(slot_objects: Sequence[int | None], objects: Sequence[int]) -> np.ndarray:

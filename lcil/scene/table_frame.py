@@ -71,8 +71,9 @@ def move_object(bbox: Sequence[float], point: Sequence[float], obj_type: str, so
 
 
 def move_table(table: np.ndarray, source, target) -> np.ndarray:
-    """An object table (SLOTS, 7) in ``source``'s image -> in ``target``'s, each row as
-    :func:`move_object`. Empty slots stay empty."""
+    """An object table (SLOTS, SLOT_FEATURES) in ``source``'s image -> in ``target``'s,
+    each row's box and point as :func:`move_object` (size and yaw are the table's own).
+    Empty slots stay empty."""
     out = np.asarray(table, dtype=np.float32).copy()
     if same_camera(source, target):
         return out

@@ -188,7 +188,7 @@ class ScriptedExpert:
             others = [(o.position[:2], o.spec.shape.radius) for i, o in self.sim.free_objects() if i != cup and o.spec.graspable]
             yaw = grasp_yaw(x, y, [p for p, _ in others], [r for _, r in others], opening)
         else:  # the block's own yaw, as it lies now (a push may have turned it)
-            yaw = block_grasp_yaw(x, y, math.atan2(state.xmat[1, 0], state.xmat[0, 0]))
+            yaw = block_grasp_yaw(x, y, state.yaw)
         return self.plan_waypoints(pick_waypoints(x, y, yaw, opening))
 
     def _plan_place(self, bin_index: int) -> Plan:

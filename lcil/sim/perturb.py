@@ -267,12 +267,12 @@ class Perturber:
         self._skip(f"no free spot 3-8 cm from bin {b}")
 
     def _add(self, sim) -> None:
-        from lcil.scene.object_table import SLOTS
+        from lcil.scene.sampler import MAX_OBJECTS
 
         if checks.held_cup(sim) is not None:
             return  # the place has not let go yet: try again on the next step
-        if len(sim.free_objects()) >= SLOTS:
-            return self._skip(f"the object table's {SLOTS} slots are full")
+        if len(sim.free_objects()) >= MAX_OBJECTS:
+            return self._skip(f"the scene holds {MAX_OBJECTS} objects already, the most a scene holds")
         if not self.facts.grows and self.facts.covers_every_cup:
             return self._skip("the command covers every cup and its bin has no room for one more")
         color = spare_color("add", self.facts, sim.scene, self.seed)

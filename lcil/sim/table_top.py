@@ -57,6 +57,15 @@ class ObjectState:
     xmat: np.ndarray  # (3, 3)
     bbox: np.ndarray  # (4,) x1, y1, x2, y2 in [0, 1] image coordinates (x right, y down)
 
+    @property
+    def yaw(self) -> float | None:
+        """The yaw a grasp must follow, as the object lies now (a push may have turned
+        it): a block's long side's direction in the base frame; None for round objects
+        and bins (a bin's action point names the slot)."""
+        if not self.spec.graspable or self.spec.shape.round:
+            return None
+        return math.atan2(self.xmat[1, 0], self.xmat[0, 0])
+
 
 class TableTop:
     """One compiled scene, ready to step and render."""
@@ -315,7 +324,8 @@ class TableTop:
         free = self.free_objects()
         boxes = [self.project_bbox(o.spec.shape, o.position, o.xmat, table_frame=True) for _, o in free]
         table, order = build_table(
-            [o.spec.class_id for _, o in free], boxes, [self.action_point(i, table_frame=True) for i, _ in free]
+            [o.spec.class_id for _, o in free], boxes, [self.action_point(i, table_frame=True) for i, _ in free],
+            [o.spec.size for _, o in free], [o.yaw for _, o in free],
         )
         return table, [free[k][0] for k in order]
 

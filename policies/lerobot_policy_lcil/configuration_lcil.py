@@ -45,7 +45,7 @@ class LcilConfig(PreTrainedConfig):
     """lcil policy (thesis chapter 3), as a LeRobot policy.
 
     Inputs: ``observation.state`` (joint angles + gripper), ``observation.environment_state``
-    (the object table: slots of [class, x1, y1, x2, y2, px, py]) and the ``task`` text,
+    (the object table: slots of [class, box, action point, size, yaw]) and the ``task`` text,
     which the processor turns into GloVe word vectors. Images are not used: the
     object table is the image's summary (thesis 3.2.1).
     """
@@ -68,14 +68,16 @@ class LcilConfig(PreTrainedConfig):
     word_dim: int = 50
     sentence_dim: int = 32
 
-    # Objects (3.2.1): C slots of [class, x1, y1, x2, y2, px, py].
-    slots: int = 6
-    slot_features: int = 7
+    # Objects (3.2.1): C slots of [class, x1, y1, x2, y2, px, py, size, yaw_c, yaw_s]
+    # (lcil.scene.object_table). Checkpoints of the older 6 x 7 layout still load and
+    # serve scenes of at most 6 objects (the table cut to their layout).
+    slots: int = 10
+    slot_features: int = 10
     # Class ids become one-hot type and colour (the thesis fed the raw id, a number
     # whose size means nothing to the network); "id" keeps the thesis's encoding.
     class_encoding: str = "onehot"
     n_colors: int = 6
-    n_types: int = 2
+    n_types: int = 4  # cup, bin, block, cylinder (ids 1-24); checkpoints from before the shapes axis: 2
 
     # Attention (3.3, 3.4): f_a maps [f_c, s] to 64, w_a to one score per slot.
     attention_dim: int = 64
@@ -198,9 +200,13 @@ class LcilConfig(PreTrainedConfig):
                 f"lcil needs the object table '{OBS_ENV_STATE}' among the input features; got {sorted(self.input_features)}"
             )
         if tuple(env.shape) != (self.slots * self.slot_features,):
+            hint = (
+                " (a dataset recorded before the 10-slot table: train with --policy.slots=6 --policy.slot_features=7)"
+                if tuple(env.shape) == (6 * 7,) else ""
+            )
             raise ValueError(
                 f"'{OBS_ENV_STATE}' must hold {self.slots} slots of {self.slot_features} values "
-                f"({self.slots * self.slot_features},). Got shape {tuple(env.shape)}."
+                f"({self.slots * self.slot_features},). Got shape {tuple(env.shape)}{hint}."
             )
         action = self.output_features.get(ACTION)
         if action is None or tuple(action.shape) != tuple(state.shape):

@@ -32,6 +32,8 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 from torch import Tensor, nn
 
+from lcil.scene.object_table import SLOT_FEATURES, SLOTS, TableLayoutError, cut_table
+
 from . import dmp
 from .configuration_lcil import (
     ACTION_WINDOW,
@@ -106,8 +108,8 @@ class LcilModel(nn.Module):
             if int(k.max()) >= c.n_types * c.n_colors:
                 raise ValueError(
                     f"the object table holds class id {int(k.max()) + 1}, beyond this policy's {c.n_types} object types "
-                    f"x {c.n_colors} colours (the shapes axis's blocks and cylinders are ids 13-24: a policy for them "
-                    "needs --policy.n_types=4)"
+                    f"x {c.n_colors} colours (the shapes axis's blocks and cylinders are ids 13-24: a policy trained "
+                    "before them knows cups and bins only; retrain with --policy.n_types=4, the default)"
                 )
             head = torch.cat(
                 [F.one_hot(k // c.n_colors, c.n_types), F.one_hot(k % c.n_colors, c.n_colors)], dim=-1
@@ -254,8 +256,23 @@ class LcilPolicy(PreTrainedPolicy):
 
     # -- inference ------------------------------------------------------------------------------
 
+    def _object_table(self, batch: dict) -> Tensor:
+        """The batch's object table in this policy's layout. A table in the library's
+        layout (SLOTS x SLOT_FEATURES: what the runner and the env give) is cut to a
+        policy trained on an older, smaller one (the thesis's 6 slots x 7 fields), and
+        refused where it holds more objects than that policy has slots."""
+        c = self.config
+        own = (c.slots * c.slot_features,)
+        table = _require(batch, OBS_ENV_STATE)
+        if table.shape[-1:] != own and table.shape[-1] == SLOTS * SLOT_FEATURES:
+            try:
+                return cut_table(table, c.slots, c.slot_features)
+            except TableLayoutError as e:
+                raise MalformedBatchError(f"'{OBS_ENV_STATE}': {e}") from e
+        return _require(batch, OBS_ENV_STATE, own)
+
     def _perceive(self, batch: dict) -> tuple[Tensor, Tensor, Tensor]:
-        table = _require(batch, OBS_ENV_STATE, (self.config.slots * self.config.slot_features,))
+        table = self._object_table(batch)
         words = _require(batch, OBS_WORD_VECTORS, (self.config.max_words, self.config.word_dim))
         mask = _require(batch, OBS_WORD_MASK, (self.config.max_words,))
         objects, valid = self.model.objects(table)
@@ -353,7 +370,7 @@ class LcilPolicy(PreTrainedPolicy):
         normalised actions (B, K, D). What ``lcil bench precision`` reads."""
         c = self.config
         state = _require(batch, OBS_STATE, (self.state_dim,))
-        table = _require(batch, OBS_ENV_STATE, (c.slots * c.slot_features,))
+        table = self._object_table(batch)
         target_slot, start, tau, _ = self._labels(batch)
         objects, _ = self.model.objects(table)
         s = self.model.language(
@@ -365,7 +382,7 @@ class LcilPolicy(PreTrainedPolicy):
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         c = self.config
         state = _require(batch, OBS_STATE, (self.state_dim,))
-        table = _require(batch, OBS_ENV_STATE, (c.slots * c.slot_features,))
+        table = self._object_table(batch)
         device = state.device
         actions, pad = self._action_window(batch)  # B, K, D: steps t .. t+K-1 (normalised)
         target_slot, start, tau, target_mask = self._labels(batch)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from lcil.scene.objects import ObjectSpec, SceneSpec
+from lcil.scene.object_table import SLOT_FEATURES, SLOTS
 from lcil.perception.detector import ColorDetector, DetectorInputError, draw
 from lcil.evaluation.detection_bench import evaluate_first_frames, plot_confusion
 from lcil.perception.scoring import DetectionScore, iou
@@ -95,10 +96,15 @@ def test_object_table_matches_the_recorders_layout():
     sim = TableTop(sample_scene(7, split="eval"))
     try:
         table, detections = DETECTOR.object_table(sim.render())
-        assert table.shape == (6, 7) and table.dtype == np.float32
+        assert table.shape == (SLOTS, SLOT_FEATURES) and table.dtype == np.float32
         assert [int(r[0]) for r in table if r[0]] == [d.class_id for d in detections]
         for row, d in zip(table, detections):
             assert np.allclose(row[1:5], d.bbox) and np.allclose(row[5:7], d.point)
+        # Size and yaw: the hue detector measures neither; the thesis world's cups are
+        # large, its bins small and nothing has a grasp yaw, as the ground truth says.
+        truth, _ = sim.object_table()
+        assert np.array_equal(table[:, 7:], truth[:, 7:])
+        assert {float(r[7]) for r in table if r[0]} == {0.0, 1.0} and not table[:, 8:].any()
     finally:
         sim.close()
 

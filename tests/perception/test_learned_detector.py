@@ -13,6 +13,7 @@ import pytest
 
 from lcil.perception.learned import CLASSES, THESIS_CLASSES, LearnedDetector, NetConfig, PixelNet, class_map
 from lcil.perception.scoring import DetectionScore
+from lcil.scene.object_table import SLOT_FEATURES, SLOTS
 from lcil.scene.sampler import SceneConfig, sample_scene
 from lcil.scene.world import WorldConfig
 from lcil.sim.table_top import TableTop
@@ -123,7 +124,7 @@ def test_a_tiny_network_learns_saves_and_loads(data, tmp_path):
         labels_map = detector.labels(image)
         assert labels_map.shape == image.shape[:2] and labels_map.min() >= 0 and labels_map.max() < THESIS_CLASSES
         table, found = detector.object_table(image)
-        assert table.shape == (6, 7) and len(found) <= 6
+        assert table.shape == (SLOTS, SLOT_FEATURES) and len(found) <= SLOTS
     finally:
         sim.close()
 

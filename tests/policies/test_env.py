@@ -12,6 +12,7 @@ from lerobot.envs.factory import make_env
 from lerobot.utils.import_utils import register_third_party_plugins
 
 from lcil.sim.expert import ScriptedExpert
+from lcil.scene.object_table import SLOT_FEATURES, SLOTS
 
 BIN = Path(sys.executable).parent
 
@@ -32,7 +33,7 @@ def test_the_expert_succeeds_in_both_environments():
         for seed in (3, 11):
             _, vec = _env(task)
             obs, info = vec.reset(seed=[seed])
-            assert obs["environment_state"].shape == (1, 42) and obs["agent_pos"].shape == (1, 8)
+            assert obs["environment_state"].shape == (1, SLOTS * SLOT_FEATURES) and obs["agent_pos"].shape == (1, 8)
             (text,) = vec.call("task_description")
             assert text.split()[0] in ("pick", "grab", "take", "lift", "grasp", "get", "place", "put", "drop", "set", "release", "lower")
             done = False

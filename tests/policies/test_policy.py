@@ -13,6 +13,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.policies.factory import get_policy_class, make_policy, make_policy_config, make_pre_post_processors
 from lerobot.utils.import_utils import register_third_party_plugins
 
+from lcil.scene.object_table import SLOTS
 from lerobot_policy_lcil.modeling_lcil import LcilPolicy, MalformedBatchError
 from train_helper import lerobot_train
 from lerobot_policy_lcil.processor_lcil import MissingTaskError, WordVectorsProcessorStep
@@ -87,7 +88,7 @@ def test_save_and_load_give_identical_actions(tiny_dataset, tmp_path):
     for _ in range(4):  # a few closed-loop steps with the same observations
         a, b = policy.select_action(batch), loaded.select_action(batch)
         assert torch.equal(a, b)
-    assert policy.last_phase.shape == (3,) and policy.last_attention.shape == (3, 6)
+    assert policy.last_phase.shape == (3,) and policy.last_attention.shape == (3, SLOTS)
     assert policy.selected_slot.shape == (3,)
     chunk = policy.predict_action_chunk(batch)
     assert chunk.shape == (3, cfg.horizon, 8)
@@ -119,6 +120,40 @@ def test_state_noise_perturbs_training_only(tiny_dataset):
     assert clean[0] == clean[1]
     assert make_policy_config("lcil", state_noise_std=0.0).state_noise_std == 0.0
     assert make_policy_config("lcil").state_noise_std == 0.05
+
+
+def test_a_checkpoint_of_the_six_slot_layout_still_loads_and_acts(tiny_dataset, tmp_path):
+    # A policy trained before the 10-slot table (6 slots x 7 fields, cups and bins
+    # only) reads today's table cut to its layout, and refuses a scene it cannot see.
+    from dataclasses import replace
+
+    from lerobot.configs.types import PolicyFeature
+
+    from lcil.scene.object_table import THESIS_FIELDS, THESIS_SLOTS, cut_table
+
+    ds, cfg, _, pre, _ = _policy_and_processors(tiny_dataset)
+    old_cfg = make_policy_config("lcil", device="cpu", slots=THESIS_SLOTS, slot_features=THESIS_FIELDS, n_types=2)
+    env = cfg.input_features["observation.environment_state"]
+    old_cfg.input_features = {**cfg.input_features, "observation.environment_state": replace(env, shape=(THESIS_SLOTS * THESIS_FIELDS,))}
+    old_cfg.output_features = dict(cfg.output_features)
+    assert isinstance(old_cfg.input_features["observation.environment_state"], PolicyFeature)
+    LcilPolicy(old_cfg, dataset_stats=LeRobotDatasetMetadata("lcil/tiny", root=tiny_dataset).stats).save_pretrained(tmp_path / "old")
+    old = LcilPolicy.from_pretrained(tmp_path / "old")
+    assert (old.config.slots, old.config.slot_features) == (THESIS_SLOTS, THESIS_FIELDS)
+    batch = pre(_batch(ds, cfg, [0, 5, 20]))
+    table = batch["observation.environment_state"]
+    assert table.shape[-1] == SLOTS * 10 and not table.view(3, SLOTS, 10)[:, THESIS_SLOTS:].any()
+    own = dict(batch, **{"observation.environment_state": cut_table(table, THESIS_SLOTS, THESIS_FIELDS)})
+    old.reset()
+    wide = old.select_action(batch)
+    old.reset()
+    assert torch.equal(wide, old.select_action(own))
+    assert old.last_attention.shape == (3, THESIS_SLOTS)
+    crowded = table.clone().view(3, SLOTS, 10)
+    crowded[:, THESIS_SLOTS, 0] = 1.0  # a seventh object
+    old.reset()
+    with pytest.raises(MalformedBatchError, match="more than 6 objects"):
+        old.select_action(dict(batch, **{"observation.environment_state": crowded.view(3, -1)}))
 
 
 def test_malformed_batches_are_clear_errors(tiny_dataset):

@@ -19,6 +19,7 @@ import pyarrow.parquet as pq
 import pytest
 import torch
 
+from lcil.scene.object_table import SLOT_FEATURES, SLOTS
 from recorders.mcap_log import decode_message, read_log
 from recorders.merge import dataset_seeds
 from recorders.planning import plan_scenes
@@ -110,7 +111,7 @@ def test_stock_loader_reads_features_lengths_and_tasks(recorded):
     item = ds[0]
     assert item["observation.images.top"].shape == (3, 64, 80)
     assert item["observation.state"].shape == (8,) and item["action"].shape == (8,)
-    assert item["observation.environment_state"].shape == (42,)
+    assert item["observation.environment_state"].shape == (SLOTS * SLOT_FEATURES,)
     assert item["lcil.canonical_task"].startswith("pick up the")
 
     cols = frame_table(root)
@@ -138,7 +139,7 @@ def test_stock_loader_reads_features_lengths_and_tasks(recorded):
         if key in seen:
             continue
         seen.add(key)
-        table = np.array(cols["observation.environment_state"][k]).reshape(6, 7)
+        table = np.array(cols["observation.environment_state"][k]).reshape(SLOTS, SLOT_FEATURES)
         scene = [SceneObject(*decode_class(row[0])) for row in table if row[0]]
         task, canonical = tasks[key[0]], key[1]
         assert index_of[task] == key[0]

@@ -8,7 +8,7 @@ import pytest
 
 from lcil.demos.rollout import DemoSettings, record_command
 from lcil.scene.objects import GRASPABLE_TYPES, SHAPES, SIZES, ObjectSpec, SceneSpec
-from lcil.scene.sampler import SceneConfig
+from lcil.scene.sampler import SceneConfig, sample_scene
 from lcil.scene.world import WorldConfig
 from lcil.sim import checks
 from lcil.sim.expert import ExpertStep, ScriptedExpert, block_grasp_yaw, natural_yaw
@@ -50,6 +50,32 @@ def test_each_shape_and_size_is_picked_at_its_yaw_and_placed_upright(obj_type, s
         assert checks.place_failure(sim, 0, 1) is None
     finally:
         sim.close()
+
+
+def test_the_object_table_carries_each_objects_size_and_a_blocks_yaw():
+    """Ground truth's table on seeded shapes scenes: the size column is the size class,
+    the yaw columns a block's long side as it lies now, (0, 0) for round objects."""
+    from lcil.scene.object_table import table_yaw
+    from lcil.scene.objects import decode_class
+
+    blocks = 0
+    for seed in (1, 2, 3):
+        scene = sample_scene(seed, SceneConfig(world=WorldConfig.preset("varied", "shapes")))
+        sim = TableTop(scene, CameraConfig(96, 128))
+        try:
+            table, objects = sim.object_table()
+            for row, i in zip(table, objects):
+                o = sim.object_state(i)
+                assert decode_class(row[0])[0] == o.spec.type and row[7] == SIZES.index(o.spec.size)
+                if o.spec.type == "block":
+                    blocks += 1
+                    yaw = math.atan2(o.xmat[1, 0], o.xmat[0, 0])
+                    assert abs(math.remainder(table_yaw(row) - yaw, math.pi)) < 1e-5
+                else:
+                    assert table_yaw(row) is None
+        finally:
+            sim.close()
+    assert blocks > 0
 
 
 def test_a_block_grasp_takes_the_half_turn_nearer_the_wrist():
@@ -100,6 +126,7 @@ def test_a_shapes_recording_keeps_sizes_and_class_ids_in_dataset_and_log(tmp_pat
     encodings give the scene back with every size and yaw."""
     import pyarrow.parquet as pq
 
+    from lcil.scene.object_table import SLOT_FEATURES
     from lcil.scene.objects import decode_class
     from recorders.mcap_log import read_log, write_log
     from recorders.record import RecordRequest, record
@@ -109,8 +136,13 @@ def test_a_shapes_recording_keeps_sizes_and_class_ids_in_dataset_and_log(tmp_pat
     record(RecordRequest(out=root, episodes=4, seed=5, workers=1, settings=settings, progress=False))
     tables = [pq.read_table(p) for p in sorted((root / "data").glob("chunk-*/file-*.parquet"))]
     rows = np.concatenate([np.array(t.column("observation.environment_state").to_pylist()) for t in tables])
-    kinds = {decode_class(c)[0] for c in rows.reshape(-1, 7)[:, 0] if c}
+    slots = rows.reshape(-1, SLOT_FEATURES)
+    kinds = {decode_class(c)[0] for c in slots[:, 0] if c}
     assert kinds - {"cup", "bin"}, kinds  # seeds 5-6 hold blocks or cylinders
+    filled = slots[slots[:, 0] > 0]
+    assert set(filled[:, 7].tolist()) <= {0.0, 1.0}  # the size column: size classes
+    blocks = np.array([decode_class(c)[0] == "block" for c in filled[:, 0]])
+    assert (filled[~blocks, 8:] == 0).all() and (not blocks.any() or np.allclose(np.hypot(*(filled[blocks, 8:].T - 0.5)), 0.5, atol=1e-5))
     tasks = pq.read_table(root / "meta" / "tasks.parquet").to_pandas()
     assert any(("block" in t or "cylinder" in t) for t in tasks.index.astype(str).tolist() + tasks.iloc[:, 0].astype(str).tolist())
 

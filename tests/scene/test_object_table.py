@@ -1,0 +1,72 @@
+"""The object table's layout: 10 slots of class, box, action point, size and yaw, and
+the cut that lets a policy trained on the older 6 x 7 layout read it."""
+
+import math
+
+import numpy as np
+import pytest
+
+from lcil.scene.object_table import (
+    FIELDS,
+    SLOT_FEATURES,
+    SLOTS,
+    THESIS_FIELDS,
+    THESIS_SLOTS,
+    TableLayoutError,
+    build_table,
+    cut_table,
+    table_yaw,
+    yaw_columns,
+)
+
+
+def test_the_layout_extends_the_thesis_one():
+    assert (SLOTS, SLOT_FEATURES) == (10, 10)
+    assert FIELDS[:THESIS_FIELDS] == ("class", "x1", "y1", "x2", "y2", "px", "py")
+
+
+@pytest.mark.parametrize("yaw", np.linspace(-math.pi, math.pi, 17))
+def test_a_yaw_reads_back_modulo_a_half_turn(yaw):
+    c = yaw_columns(float(yaw))
+    assert all(0.0 <= v <= 1.0 for v in c)
+    assert np.allclose(c, yaw_columns(float(yaw) + math.pi), atol=1e-12)  # the block's symmetry: one point per pose
+    back = table_yaw([0, 0, 0, 0, 0, 0, 0, 1, *c])
+    assert -math.pi / 2 <= back < math.pi / 2
+    assert abs(math.remainder(back - yaw, math.pi)) < 1e-9
+
+
+def test_no_yaw_is_a_point_the_circle_never_reaches():
+    assert yaw_columns(None) == (0.0, 0.0) and table_yaw([7, 0, 0, 0, 0, 0, 0, 0, 0, 0]) is None
+    near = min(np.hypot(*(np.array(yaw_columns(float(a))) - 0.5)) for a in np.linspace(0, math.pi, 50))
+    assert near > 0.49  # every yawed object sits on the circle of radius 0.5 about (0.5, 0.5)
+
+
+def test_build_table_fills_size_and_yaw_in_slot_order():
+    boxes = [(0.5, 0.5, 0.6, 0.6), (0.1, 0.1, 0.2, 0.2), (0.3, 0.2, 0.4, 0.3)]
+    table, order = build_table([14, 1, 7], boxes, sizes=["small", "large", "small"], yaws=[0.4, None, None])
+    assert table.shape == (SLOTS, SLOT_FEATURES) and order == [1, 2, 0]  # by class id
+    assert table[:3, 7].tolist() == [1.0, 0.0, 0.0]
+    assert abs(table_yaw(table[2]) - 0.4) < 1e-6 and table_yaw(table[0]) is None
+    assert not table[3:].any()  # padding
+    with pytest.raises(ValueError, match="2 sizes"):
+        build_table([1, 7, 8], boxes, sizes=["small", "large"])
+    with pytest.raises(ValueError, match="do not fit"):
+        build_table([1] * (SLOTS + 1), [(0.1, 0.1, 0.2, 0.2)] * (SLOTS + 1))
+
+
+def test_cut_table_serves_the_old_layout_and_refuses_what_it_cannot_see():
+    boxes = [(0.1 * k, 0.1, 0.1 * k + 0.05, 0.15) for k in range(SLOTS)]
+    six, _ = build_table([1, 2, 3, 7, 8, 13], boxes[:6], sizes=["large"] * 6, yaws=[None] * 5 + [0.3])
+    flat = six.reshape(-1)
+    cut = cut_table(flat, THESIS_SLOTS, THESIS_FIELDS)
+    assert cut.shape == (THESIS_SLOTS * THESIS_FIELDS,)
+    assert np.array_equal(cut.reshape(THESIS_SLOTS, THESIS_FIELDS), six[:THESIS_SLOTS, :THESIS_FIELDS])
+    batch = np.stack([flat, flat])  # a batch of tables cuts row by row
+    assert np.array_equal(cut_table(batch, THESIS_SLOTS, THESIS_FIELDS), np.stack([cut, cut]))
+    seven, _ = build_table([1, 2, 3, 4, 7, 8, 9], boxes[:7])
+    with pytest.raises(TableLayoutError, match="more than 6 objects"):
+        cut_table(seven.reshape(-1), THESIS_SLOTS, THESIS_FIELDS)
+    with pytest.raises(TableLayoutError, match="has 100 values; got 42"):
+        cut_table(cut, THESIS_SLOTS, THESIS_FIELDS)
+    with pytest.raises(TableLayoutError, match="no layout"):
+        cut_table(flat, SLOTS + 1, THESIS_FIELDS)
