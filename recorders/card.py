@@ -291,7 +291,19 @@ def _world_lines(scenes: list[dict]) -> list[str]:
         ]
     if any("shapes" in axes for _, axes in worlds):
         lines.append(_shapes_line())
+    if any("crowd" in axes for _, axes in worlds):
+        lines.append(_crowd_line())
     return lines
+
+
+def _crowd_line() -> str:
+    """The crowd axis's counts."""
+    from lcil.scene.sampler import CROWD_BINS, CROWD_GRASPABLES, CROWD_OBJECTS
+
+    return (f"- The crowd axis lays out {CROWD_OBJECTS[0]}-{CROWD_OBJECTS[1]} objects a scene (the object table's 10 "
+            f"slots at most): {CROWD_GRASPABLES[0]}-{CROWD_GRASPABLES[1]} graspables and {CROWD_BINS[0]}-{CROWD_BINS[1]} "
+            "bins, with the same free space around each as the thesis world's; a command still moves no more objects "
+            "than its bin has room for. The cup, bin and object limits above are the thesis world's.")
 
 
 def _shapes_line() -> str:

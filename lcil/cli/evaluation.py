@@ -23,11 +23,14 @@ def cmd_eval(args) -> int:
         raise UsageError("--address needs --backend ray")
     if args.perturb and args.commands != "thesis":
         raise UsageError("--perturb runs on the thesis commands (--commands thesis)")
-    if world_config(args).shapes:
+    world = world_config(args)
+    if world.new_objects:
+        axes = "+".join(world.axes)
         if args.commands != "thesis":
-            raise UsageError("--axis shapes runs the thesis commands (--commands thesis): the natural ones are drawn for cups")
+            raise UsageError(f"--axis {axes} runs the thesis commands (--commands thesis): the natural ones are drawn "
+                             "for the thesis's scenes")
         if args.perturb:
-            raise UsageError("--perturb moves and adds cups: it runs in the thesis world and the look axes, not --axis shapes")
+            raise UsageError(f"--perturb moves and adds cups: it runs in the thesis world and the look axes, not --axis {axes}")
     metrics = evaluate(
         Path(args.out),
         scenes=args.scenes,
@@ -42,7 +45,7 @@ def cmd_eval(args) -> int:
         perturb=args.perturb,
         recovery=args.recovery == "on",
         on_move=args.on_move,
-        world=world_config(args),
+        world=world,
         detector=detector_choice(args),
     )
     print(f"{headline(metrics)}; report in {args.out}/report.md")
@@ -86,7 +89,7 @@ def cmd_run(args) -> int:
     world = world_config(args)
     detector = detector_choice(args)
     seed = args.seed if args.seed is not None else first_satisfying_seed(args.text, world)
-    if world.shapes:  # the axis's own objects
+    if world.new_objects:  # the axis's own objects
         from lcil.scene.sampler import SceneConfig
 
         scene = sample_scene(seed, SceneConfig(world=world), split="eval")
@@ -105,12 +108,12 @@ def cmd_run(args) -> int:
 
 def first_satisfying_seed(text: str, world=None) -> int:
     """The first evaluation scene whose objects the command fits (ground truth, no sim);
-    the shapes axis's objects where ``world`` has it."""
+    an object axis's objects where ``world`` has one."""
     from lcil.language.grammar import CommandSyntaxError
     from lcil.language.parser import UnsatisfiableError, parse, spec_objects
     from lcil.scene.sampler import SceneConfig, sample_scene
 
-    config = SceneConfig(world=world) if world is not None and world.shapes else None
+    config = SceneConfig(world=world) if world is not None and world.new_objects else None
     last = None
     for seed in range(RUN_SEED_SEARCH):
         scene = sample_scene(seed, config, split="eval")

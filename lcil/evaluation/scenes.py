@@ -62,10 +62,10 @@ def command_for(seed: int, kind: str, world: WorldConfig | None = None) -> tuple
 
     ``kind`` is "sorting" or "kitting" (the thesis's templates) or a natural plan
     entry ("natural/exclusion"). ``world``: how the scene looks (None: the thesis
-    world); a look axis changes neither the layout nor the command, the shapes axis
-    puts its own objects on the table (and so draws the command for them).
+    world); a look axis changes neither the layout nor the command, an object axis
+    (shapes, crowd) puts its own objects on the table (and so draws the command for them).
     """
-    if world is not None and world.shapes:  # the axis's own objects, looks and all
+    if world is not None and world.new_objects:  # the axis's own objects, looks and all
         return _command_for(seed, kind, world)
     scene, command = _command_for(seed, kind)
     return (scene if world is None else in_world(scene, world)), command
@@ -74,7 +74,7 @@ def command_for(seed: int, kind: str, world: WorldConfig | None = None) -> tuple
 def _command_for(seed: int, kind: str, objects_world: WorldConfig | None = None):
     if kind.startswith(NATURAL):
         if objects_world is not None:
-            raise ValueError("natural commands are drawn for the thesis's cups: the shapes axis takes the thesis commands")
+            raise ValueError("natural commands are drawn for the thesis's scenes: an object axis takes the thesis commands")
         scene, command = _natural(seed, kind[len(NATURAL) :])
         if command is None:
             raise ValueError(f"scene {seed} has no {kind[len(NATURAL):]!r} command; take seeds from natural_plan")

@@ -3,7 +3,8 @@
 
 A sweep is a folder of ordinary ``lcil eval`` runs, ``<root>/<world>/<runner>/``, so
 each cell can be opened or re-run on its own; the same evaluation scenes (layouts and
-commands) in every row, so the rows differ by the look alone.
+commands) in the look axes' rows, so they differ by the look alone; the crowd row lays
+out its own 7-10 objects a scene.
 """
 
 from __future__ import annotations
@@ -13,7 +14,9 @@ from pathlib import Path
 
 from lcil.scene.world import LOOK_AXES, WorldConfig
 
-ROWS: tuple[str, ...] = ("thesis", *LOOK_AXES, "all")  # the axes the detector and the policy read (shapes: issue 15)
+# The axes every detector and the policy read; the shapes axis takes a detector of its
+# own (`lcil eval --axis shapes --detector ...`), so it is not a row of one sweep yet.
+ROWS: tuple[str, ...] = ("thesis", *LOOK_AXES, "all", "crowd")
 RUNNERS: dict[str, str] = {"lcil": "lcil policy", "expert": "expert oracle"}
 
 

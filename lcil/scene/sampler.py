@@ -1,7 +1,8 @@
 """Seeded random table-top scenes (thesis section 4.1.2), as plain data.
 
-1-4 cups, 1-3 bins of distinct colours, at most six objects, random poses with
-enough free space around every object for the open gripper to reach it. Recorded
+1-4 cups, 1-3 bins of distinct colours, at most six objects (the crowd axis: 7-10),
+random poses with enough free space around every object for the open gripper to
+reach it. Recorded
 scenes may also start with cups standing in their bins (``SceneConfig.prefill``).
 How a scene looks (lighting, table, camera, distractors) is its world
 (:mod:`lcil.scene.world`, ``SceneConfig.world``), drawn from streams of its own.
@@ -49,6 +50,12 @@ MIN_BIN_BIN_GAP = 0.03  # wall to wall
 MAX_CUPS = 4  # every cup must fit one bin's 2 x 2 slots (kitting puts all in one bin)
 MAX_BINS = 3
 MAX_OBJECTS = 6
+# The crowd axis (issue 15): 7-10 objects, up to the object table's 10 slots, of which
+# 2-3 bins and 4-7 graspables (more than one bin holds: a command still moves no more
+# than its bin has room for).
+CROWD_OBJECTS = (7, 10)
+CROWD_GRASPABLES = (4, 7)
+CROWD_BINS = (2, 3)
 
 # What `lcil record` (and `lcil train`'s top-up) use: empty bins, the thesis's scenes.
 # `--prefill 0.5` evens out the places by how full their bin is (first place of a
@@ -104,6 +111,17 @@ class SceneConfig:
                 f"{self.max_bins} bins need as many distinct bin colours; got {len(self.bin_colors)}: "
                 f"{', '.join(self.bin_colors)}"
             )
+        if self.world.crowd:
+            counts = (self.min_cups, self.max_cups, self.min_bins, self.max_bins, self.max_objects)
+            if counts != (1, MAX_CUPS, 1, MAX_BINS, MAX_OBJECTS):
+                raise SceneError(
+                    f"the crowd axis sets its own counts ({CROWD_GRASPABLES[0]}-{CROWD_GRASPABLES[1]} graspables, "
+                    f"{CROWD_BINS[0]}-{CROWD_BINS[1]} bins, {CROWD_OBJECTS[0]}-{CROWD_OBJECTS[1]} objects): leave the "
+                    "cup, bin and object limits (--cups, --bins, --max-objects) at their defaults"
+                )
+            if CROWD_BINS[1] > len(self.bin_colors):
+                raise SceneError(f"the crowd axis's {CROWD_BINS[1]} bins need as many distinct bin colours; got "
+                                 f"{len(self.bin_colors)}: {', '.join(self.bin_colors)}")
         if not 0.0 <= self.prefill <= 1.0:
             raise SceneError(f"prefill is a probability in [0, 1]; got {self.prefill}")
         if not 2 <= self.max_objects <= MAX_OBJECTS:
@@ -115,7 +133,14 @@ class SceneConfig:
             )
 
     def counts(self) -> list[tuple[int, int]]:
-        """All (cups, bins) pairs the config allows."""
+        """All (cups, bins) pairs the config allows (graspables, bins on the crowd axis)."""
+        if self.world.crowd:
+            return [
+                (c, b)
+                for c in range(CROWD_GRASPABLES[0], CROWD_GRASPABLES[1] + 1)
+                for b in range(CROWD_BINS[0], CROWD_BINS[1] + 1)
+                if CROWD_OBJECTS[0] <= c + b <= CROWD_OBJECTS[1]
+            ]
         return [
             (c, b)
             for c in range(self.min_cups, self.max_cups + 1)

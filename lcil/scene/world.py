@@ -5,7 +5,8 @@ checked table, the camera at its nominal pose, nothing on the table but the name
 objects, the palette's exact colours): its scenes carry no :class:`WorldSpec`, so
 they compile exactly as before. ``varied`` randomises every axis; ``--axis A`` keeps
 one of them (the others at the thesis values). The shade of each object's colour is
-jittered inside its colour name on every axis of ``varied``.
+jittered inside its colour name on every look axis; the object axes (shapes, crowd)
+alone change what is on the table, not how it looks.
 
 Each axis draws from a random stream of its own (``[seed, split, 6, axis]``), so an
 axis's values do not depend on which other axes are on, and the layout and the
@@ -45,12 +46,13 @@ from lcil.scene.objects import COLORS, SPLITS, WORKSPACE_X, WORKSPACE_Y, ObjectS
 LOOK_AXES: tuple[str, ...] = ("lighting", "table", "camera", "clutter")
 # What is on the table: the objects change, so the layout is drawn anew
 # (:func:`lcil.scene.sampler.sample_scene`). ``shapes``: the cups, blocks and cylinders
-# of :data:`lcil.scene.objects.SHAPES` in two sizes, bins in two sizes.
-OBJECT_AXES: tuple[str, ...] = ("shapes",)
+# of :data:`lcil.scene.objects.SHAPES` in two sizes, bins in two sizes. ``crowd``: 7-10
+# objects where the thesis's scenes hold at most 6 (:data:`lcil.scene.sampler.CROWD_OBJECTS`).
+OBJECT_AXES: tuple[str, ...] = ("shapes", "crowd")
 AXES: tuple[str, ...] = (*LOOK_AXES, *OBJECT_AXES)
-# What ``--axis all`` and the ``varied`` preset turn on: the look axes. The shapes axis
-# joins them once the detector and the policy read its objects (issue 15's next step);
-# until then it is chosen on its own (``--axis shapes``).
+# What ``--axis all`` and the ``varied`` preset turn on: the look axes. The object axes
+# join them once the detector and the policy read their scenes as well (issue 15);
+# until then each is chosen on its own (``--axis shapes``, ``--axis crowd``).
 ALL_AXES: tuple[str, ...] = LOOK_AXES
 WORLDS: tuple[str, ...] = ("thesis", "varied")
 AXIS_CHOICES: tuple[str, ...] = (*AXES, "all")
@@ -98,6 +100,16 @@ class WorldConfig:
     def shapes(self) -> bool:
         """Whether the table holds the shapes axis's objects."""
         return "shapes" in self.axes
+
+    @property
+    def crowd(self) -> bool:
+        """Whether the table holds the crowd axis's 7-10 objects."""
+        return "crowd" in self.axes
+
+    @property
+    def new_objects(self) -> bool:
+        """Whether an object axis is on: the sampler draws the objects, not the thesis's layout."""
+        return any(a in OBJECT_AXES for a in self.axes)
 
 
 # --- the values each axis draws: (training range, held-out range) -----------------------
@@ -184,9 +196,11 @@ def sample_world(config: WorldConfig, objects: tuple[ObjectSpec, ...], seed: int
         draw = _axis_draw(seed, split, k, axis)
         parts[axis] = {"lighting": _lighting, "table": _table, "camera": _camera, "clutter": _clutter}[axis](draw, objects)
         unseen += draw.unseen
-    shade_draw = _axis_draw(seed, split, _SHADE_STREAM, "shade")
-    shades = tuple(_shade(shade_draw, o.color) for o in objects)
-    unseen += shade_draw.unseen
+    shades: tuple = ()
+    if parts:  # the shade jitter goes with the look axes; an object axis alone keeps the thesis's colours
+        shade_draw = _axis_draw(seed, split, _SHADE_STREAM, "shade")
+        shades = tuple(_shade(shade_draw, o.color) for o in objects)
+        unseen += shade_draw.unseen
     return WorldSpec(
         config.name, config.axes, parts.get("lighting"), parts.get("table"), parts.get("camera"),
         parts.get("clutter", ()), shades, tuple(unseen),
@@ -196,14 +210,14 @@ def sample_world(config: WorldConfig, objects: tuple[ObjectSpec, ...], seed: int
 def in_world(scene, config: WorldConfig):
     """``scene`` (a :class:`lcil.scene.objects.SceneSpec` with its seed) as it looks in
     world ``config``: the same objects and command, the look drawn from its seed. The
-    shapes axis changes the objects themselves: its scenes come from the sampler
-    (``sample_scene(seed, SceneConfig(world=config))``), not from here."""
+    object axes (shapes, crowd) change the objects themselves: their scenes come from
+    the sampler (``sample_scene(seed, SceneConfig(world=config))``), not from here."""
     from dataclasses import replace
 
     if scene.seed is None:
         raise SceneError("a scene needs its seed to be drawn in a world")
-    if config.shapes:
-        raise SceneError("the shapes axis draws its own objects: sample the scene with SceneConfig(world=...)")
+    if config.new_objects:
+        raise SceneError(f"the {'+'.join(config.axes)} world draws its own objects: sample the scene with SceneConfig(world=...)")
     return replace(scene, world=sample_world(config, scene.objects, scene.seed, scene.split))
 
 

@@ -87,3 +87,21 @@ def test_the_runner_picks_the_size_the_words_name_and_the_scorer_checks_it():
         assert fitting_objects(sim, "block", "red") == [0, 1] and fitting_objects(sim, "block", "red", "large") == [1]
     finally:
         sim.close()
+
+
+def test_lcil_eval_runs_the_crowd_axis_and_refuses_what_it_does_not_cover(tmp_path):
+    out = tmp_path / "crowd"
+    proc = subprocess.run([LCIL, "eval", "--expert", "--scenes", "2", "--seed", "3", "--workers", "1", "--videos", "0",
+                           "--quiet", "--world", "varied", "--axis", "crowd", "--out", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    counts = metrics["overall"]["counts"]
+    assert metrics["world"] == "varied/crowd" and counts["commands"] == 2 and counts["objects"] >= 14
+    assert metrics["overall"]["task_completion"] == 1.0
+    for extra, message in ((["--perturb", "displace"], "--perturb moves and adds cups"),
+                           (["--commands", "natural"], "runs the thesis commands")):
+        refused = subprocess.run([LCIL, "eval", "--expert", "--scenes", "2", "--world", "varied", "--axis", "crowd",
+                                  *extra, "--out", str(tmp_path / "no")], capture_output=True, text=True, timeout=120)
+        assert refused.returncode == 2 and message in refused.stderr, refused.stderr[-2000:]
+    assert not (tmp_path / "no").exists()

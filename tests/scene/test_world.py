@@ -33,7 +33,15 @@ def test_an_axis_changes_the_look_but_not_the_layout(axis, split):
         for name in LOOK_AXES:
             value = getattr(dressed.world, name)
             assert (bool(value) if name == "clutter" else value is not None) == (name in on), name
-        assert len(dressed.world.shades) == len(dressed.objects)  # every axis jitters the shades
+        assert len(dressed.world.shades) == len(dressed.objects)  # every look axis jitters the shades
+
+
+def test_an_object_axis_alone_keeps_the_thesis_look():
+    for axis in ("shapes", "crowd"):
+        for seed in range(5):
+            world = sample_scene(seed, varied(axis), "eval").world
+            assert world.axes == (axis,) and world.shades == () and world.unseen == ()
+            assert world.lighting is None and world.table is None and world.camera is None and not world.clutter
 
 
 def test_each_axis_draws_the_same_values_whichever_other_axes_are_on():
