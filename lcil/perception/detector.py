@@ -23,6 +23,7 @@ import numpy as np
 
 from lcil.scene.object_table import SLOTS, build_table
 from lcil.scene.objects import BIN_OUTER_HALF, BIN_SLOT_OFFSET, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, DEFAULT_SIZE, Coloured
+from lcil.scene.robot import grasp_turn
 from lcil.scene.table_frame import move_object, same_camera
 
 # OpenCV hue (0-180) bands around the palette's rendered hues (measured: red 0,
@@ -49,10 +50,12 @@ class Detection(Coloured):
     bbox: tuple[float, float, float, float]  # x1, y1, x2, y2 in [0, 1] (x right, y down)
     pixels: int
     point: tuple[float, float] = (0.0, 0.0)  # action point in [0, 1]: cup centre, bin's next free slot
-    # The size class and (a block's) yaw in the base frame, radians mod pi, where the
-    # detector measures them (:mod:`lcil.perception.footprint`); None where it does not.
+    # The size class and (a block's) yaw in the base frame, radians mod pi, and its top
+    # face's centre there (metres), where the detector measures them
+    # (:mod:`lcil.perception.footprint`); None where it does not.
     size: str | None = None
     yaw: float | None = None
+    xy: tuple[float, float] | None = None
 
 
 def pixels_per_metre(calibration, at_height: float = 0.0) -> float:
@@ -103,10 +106,11 @@ class CalibratedDetector:
 def table_of(detections: list[Detection]) -> tuple[np.ndarray, list[int]]:
     """The object table of at most ``SLOTS`` detections, and the detection in each slot.
     A detector that does not measure sizes reads each type at its default size (the
-    thesis world's)."""
+    thesis world's); a block's grasp turn comes from its measured yaw and centre."""
     return build_table(
         [d.class_id for d in detections], [d.bbox for d in detections], [d.point for d in detections],
-        [d.size or DEFAULT_SIZE[d.type] for d in detections], [d.yaw for d in detections],
+        [d.size or DEFAULT_SIZE[d.type] for d in detections],
+        [grasp_turn(*d.xy, d.yaw) if d.yaw is not None and d.xy is not None else None for d in detections],
     )
 
 
@@ -120,7 +124,7 @@ def in_frame(d: Detection, source, target) -> Detection:
     """Detection ``d`` of ``source``'s image as ``target`` would see it
     (:func:`lcil.scene.table_frame.move_object`)."""
     bbox, point = move_object(d.bbox, d.point, d.type, source, target)
-    return Detection(d.type, d.color, bbox, d.pixels, point, d.size, d.yaw)  # size and yaw are the table's own
+    return Detection(d.type, d.color, bbox, d.pixels, point, d.size, d.yaw, d.xy)  # size, yaw, xy: the table's own
 
 
 class ColorDetector(CalibratedDetector):

@@ -204,12 +204,12 @@ class LearnedDetector(CalibratedDetector):
                 hull = cv2.convexHull(points) if obj_type == "bin" else None
                 if hull is not None and too_thin_for_a_bin(hull, bin_px):
                     continue
-                size, yaw = self._measure(obj_type, points, camera)  # only what is kept is measured
+                size, yaw, xy = self._measure(obj_type, points, camera)  # only what is kept is measured
                 if hull is not None:
                     bins.append((Detection("bin", color, bbox, area, size=size), hull, int(cid)))
                 else:
                     centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
-                    cups.append(Detection(obj_type, color, bbox, area, centre, size, yaw))
+                    cups.append(Detection(obj_type, color, bbox, area, centre, size, yaw, xy))
         # a cup inside a bin is the bin's contents, as in the recorded tables
         free = [c for c in cups if not any(cv2.pointPolygonTest(hull, (c.point[0] * w, c.point[1] * h), False) >= 0 for _, hull, _ in bins)]
         found = [Detection(b.type, b.color, b.bbox, b.pixels, self._next_free_slot(hull, labels, cid, camera), b.size)
@@ -217,12 +217,14 @@ class LearnedDetector(CalibratedDetector):
         return found + free
 
     @staticmethod
-    def _measure(obj_type: str, points: np.ndarray, camera) -> tuple[str | None, float | None]:
-        """The size class and (a block's) yaw of an outline's top face (:mod:`lcil.perception.footprint`)."""
+    def _measure(obj_type: str, points: np.ndarray, camera):
+        """The size class and, a block's, yaw and centre (base frame) of an outline's top
+        face (:mod:`lcil.perception.footprint`); Nones where it has none."""
         face = top_face(points.reshape(-1, 2), camera, top_height(obj_type))
         if face is None:
-            return None, None
-        return size_class(obj_type, face), (face.yaw if obj_type == "block" else None)
+            return None, None, None
+        block = obj_type == "block"
+        return size_class(obj_type, face), (face.yaw if block else None), (face.centre if block else None)
 
     @staticmethod
     def _next_free_slot(hull, labels, bin_class: int, camera) -> tuple[float, float]:

@@ -1,5 +1,5 @@
 """The object table F (thesis 3.2.1): C = 10 zero-padded slots of
-[class, x1, y1, x2, y2, px, py, size, yaw_c, yaw_s].
+[class, x1, y1, x2, y2, px, py, size, turns, turn].
 
 Boxes and points are normalised to [0, 1] image coordinates (x to the right, y
 down) of the top camera at its nominal pose: where a world moves the camera, what it
@@ -12,12 +12,17 @@ bin's four slots is free is something only the image shows, so the table carries
 
 The shapes axis adds two more things the hand needs: the object's size class (0 small,
 1 large: a small cup takes a narrower opening, and commands name sizes) and, for an
-object whose grasp turns with it (a block, symmetric under a half turn), its yaw as
-the doubled angle on a circle in [0, 1]^2, ((1 + cos 2θ) / 2, (1 + sin 2θ) / 2): one
-point per physical pose, with no jump where θ wraps. Objects without a grasp yaw
-(round cups and cylinders; bins, whose action point already names the slot) get
-(0, 0), a point the circle never reaches. Every world has the same 10 slots (the
-crowd axis's most objects; other scenes pad), so datasets of all worlds merge.
+object whose grasp turns with it (a block: ``turns`` 1), how far the wrist turns from
+its natural yaw to close across it (:func:`lcil.scene.robot.grasp_turn`), as
+``turn`` = turn / pi + 1/2 in [0, 1]. That is the one number the demonstration's
+wrist follows, and linearly: the expert takes the half turn of the grasp nearer the
+natural yaw, so its wrist jumps by a half turn where a block's turn crosses +-90
+degrees, and this column jumps with it (0 and 1 are the same grasp). The block's own
+yaw (a doubled angle, say) would leave the policy to learn that jump, whose place
+depends on where the block stands. Objects without one (round cups and cylinders;
+bins, whose action point names the slot) get (0, 0). Every world has the same 10
+slots (the crowd axis's most objects; other scenes pad), so datasets of all worlds
+merge.
 
 The same layout comes from simulator ground truth (recording) and from the
 detector (evaluation), with slots ordered by the same rule, so a policy trained
@@ -34,14 +39,14 @@ import numpy as np
 from lcil.scene.objects import SIZES
 
 SLOTS = 10  # C: the most objects a scene holds
-FIELDS = ("class", "x1", "y1", "x2", "y2", "px", "py", "size", "yaw_c", "yaw_s")
+FIELDS = ("class", "x1", "y1", "x2", "y2", "px", "py", "size", "turns", "turn")
 SLOT_FEATURES = len(FIELDS)
 FEATURE_NAMES = tuple(f"slot{s}.{f}" for s in range(SLOTS) for f in FIELDS)
 # The layout before the shapes axis: 6 slots of class, box and action point. Policies
 # trained on it still serve scenes that fit it (the table cut to its first slots and
 # fields: :func:`cut_table`).
 THESIS_SLOTS, THESIS_FIELDS = 6, 7
-SIZE_FIELD, YAW_FIELDS = FIELDS.index("size"), slice(FIELDS.index("yaw_c"), FIELDS.index("yaw_s") + 1)
+SIZE_FIELD, TURN_FIELDS = FIELDS.index("size"), slice(FIELDS.index("turns"), FIELDS.index("turn") + 1)
 
 
 def slot_order(class_ids: Sequence[int], bboxes: Sequence[Sequence[float]]) -> list[int]:
@@ -53,20 +58,21 @@ def box_centre(bbox: Sequence[float]) -> tuple[float, float]:
     return (bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2
 
 
-def yaw_columns(yaw: float | None) -> tuple[float, float]:
-    """(yaw_c, yaw_s) of an object turned ``yaw`` (radians; None: no grasp yaw)."""
-    if yaw is None:
+def turn_columns(turn: float | None) -> tuple[float, float]:
+    """(turns, turn) of an object whose grasp turns the wrist ``turn`` radians from its
+    natural yaw (in [-pi/2, pi/2]; None: a grasp that does not turn with the object)."""
+    if turn is None:
         return 0.0, 0.0
-    return (1.0 + math.cos(2.0 * yaw)) / 2.0, (1.0 + math.sin(2.0 * yaw)) / 2.0
+    if not -math.pi / 2 - 1e-9 <= turn <= math.pi / 2 + 1e-9:
+        raise ValueError(f"a grasp turn lies in [-pi/2, pi/2]; got {turn}")
+    return 1.0, min(max(turn / math.pi + 0.5, 0.0), 1.0)
 
 
-def table_yaw(row: Sequence[float]) -> float | None:
-    """The yaw a table row carries, radians in [-pi/2, pi/2) (None: none)."""
-    c, s = float(row[YAW_FIELDS.start]), float(row[YAW_FIELDS.start + 1])
-    if c == 0.0 and s == 0.0:
+def table_turn(row: Sequence[float]) -> float | None:
+    """The grasp turn a table row carries, radians (None: none)."""
+    if float(row[TURN_FIELDS.start]) == 0.0:
         return None
-    yaw = math.remainder(math.atan2(2.0 * s - 1.0, 2.0 * c - 1.0) / 2.0, math.pi)
-    return yaw - math.pi if yaw >= math.pi / 2 else yaw  # remainder's ties land on +pi/2
+    return (float(row[TURN_FIELDS.start + 1]) - 0.5) * math.pi
 
 
 def build_table(
@@ -74,15 +80,16 @@ def build_table(
     bboxes: Sequence[Sequence[float]],
     points: Sequence[Sequence[float]] | None = None,
     sizes: Sequence[str] | None = None,
-    yaws: Sequence[float | None] | None = None,
+    turns: Sequence[float | None] | None = None,
 ) -> tuple[np.ndarray, list[int]]:
     """Return (table (SLOTS, SLOT_FEATURES) float32, object index of each filled slot).
 
     ``points`` are the action points (missing: each box's centre); ``sizes`` the size
-    classes (missing: all small, 0); ``yaws`` the grasp yaws (missing: none).
+    classes (missing: all small, 0); ``turns`` the grasp turns (:func:`turn_columns`;
+    missing: none).
     """
     n = len(class_ids)
-    for name, values in (("boxes", bboxes), ("points", points), ("sizes", sizes), ("yaws", yaws)):
+    for name, values in (("boxes", bboxes), ("points", points), ("sizes", sizes), ("turns", turns)):
         if values is not None and len(values) != n:
             raise ValueError(f"{n} class ids but {len(values)} {name}")
     if n > SLOTS:
@@ -95,7 +102,7 @@ def build_table(
         table[slot, 1:5] = bboxes[i]
         table[slot, 5:7] = points[i]
         table[slot, SIZE_FIELD] = SIZES.index(sizes[i]) if sizes is not None else 0
-        table[slot, YAW_FIELDS] = yaw_columns(yaws[i] if yaws is not None else None)
+        table[slot, TURN_FIELDS] = turn_columns(turns[i] if turns is not None else None)
     return table, order
 
 

@@ -38,5 +38,27 @@ REST_POSTURE = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 1.9, math.pi / 4])
 # stays in the middle of its range.
 NATURAL_YAW_OFFSET = -math.pi / 2
 
+
+def natural_yaw(x: float, y: float) -> float:
+    """Closing axis across the arm's reach direction: the wrist at its rest posture."""
+    return math.atan2(y, x) + NATURAL_YAW_OFFSET
+
+
+def closest_equivalent_yaw(yaw: float, reference: float) -> float:
+    """The gripper is symmetric under a half turn: pick yaw + k*pi nearest ``reference``."""
+    return yaw + math.pi * round((reference - yaw) / math.pi)
+
+
+def block_grasp_yaw(x: float, y: float, block_yaw: float) -> float:
+    """The closing axis for a block at (x, y) turned ``block_yaw``: across its short
+    side (the block's y axis), the half turn of it nearer the wrist's natural yaw."""
+    return closest_equivalent_yaw(block_yaw + math.pi / 2, natural_yaw(x, y))
+
+
+def grasp_turn(x: float, y: float, block_yaw: float) -> float:
+    """How far the wrist turns from its natural yaw to grasp a block at (x, y) turned
+    ``block_yaw`` (:func:`block_grasp_yaw`): radians in [-pi/2, pi/2]."""
+    return math.remainder(block_grasp_yaw(x, y, block_yaw) - natural_yaw(x, y), 2 * math.pi)
+
 STATE_NAMES = [*JOINTS, "gripper_width"]
 ACTION_NAMES = [*(f"{j}.target" for j in JOINTS), "gripper_width.target"]

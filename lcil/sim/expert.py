@@ -16,7 +16,13 @@ from typing import Protocol
 import numpy as np
 
 from lcil.scene.objects import CUP_RADIUS, Shape
-from lcil.scene.robot import MAX_OPENING, NATURAL_YAW_OFFSET, VELOCITY_LIMIT
+from lcil.scene.robot import (  # the grasp geometry is plain data; re-exported here for the expert's callers
+    MAX_OPENING,
+    VELOCITY_LIMIT,
+    block_grasp_yaw,
+    closest_equivalent_yaw,
+    natural_yaw,
+)
 from lcil.sim.ik import IKError, gripper_down
 from lcil.sim.table_top import HOME_TCP, HOME_YAW, TableTop
 
@@ -86,16 +92,6 @@ class ExpertStep:
     target: int
 
 
-def natural_yaw(x: float, y: float) -> float:
-    """Closing axis across the arm's reach direction: the wrist at its rest posture."""
-    return math.atan2(y, x) + NATURAL_YAW_OFFSET
-
-
-def closest_equivalent_yaw(yaw: float, reference: float) -> float:
-    """The gripper is symmetric under a half turn: pick yaw + k*pi nearest ``reference``."""
-    return yaw + math.pi * round((reference - yaw) / math.pi)
-
-
 # The open hand leaves 1.5 cm each side of what it closes on, at most its full stroke:
 # the thesis's 5 cm cup gets the whole 8 cm, a narrow block less, so its pads reach
 # less far towards a neighbour.
@@ -115,12 +111,6 @@ def pick_waypoints(x: float, y: float, yaw: float | None = None, opening: float 
         Waypoint((x, y, GRASP_Z), yaw, CLOSED, seconds=0.6),  # close on the wall
         Waypoint((x, y, CARRY_Z), yaw, CLOSED, seconds=1.0),  # lift clear of everything
     ]
-
-
-def block_grasp_yaw(x: float, y: float, block_yaw: float) -> float:
-    """The closing axis for a block at (x, y) turned ``block_yaw``: across its short
-    side (the block's y axis), the half turn of it nearer the wrist's natural yaw."""
-    return closest_equivalent_yaw(block_yaw + math.pi / 2, natural_yaw(x, y))
 
 
 def grasp_yaw(x: float, y: float, neighbours: list, radii: list | None = None, opening: float = OPEN) -> float:
@@ -188,7 +178,7 @@ class ScriptedExpert:
             others = [(o.position[:2], o.spec.shape.radius) for i, o in self.sim.free_objects() if i != cup and o.spec.graspable]
             yaw = grasp_yaw(x, y, [p for p, _ in others], [r for _, r in others], opening)
         else:  # the block's own yaw, as it lies now (a push may have turned it)
-            yaw = block_grasp_yaw(x, y, state.yaw)
+            yaw = block_grasp_yaw(x, y, math.atan2(state.xmat[1, 0], state.xmat[0, 0]))
         return self.plan_waypoints(pick_waypoints(x, y, yaw, opening))
 
     def _plan_place(self, bin_index: int) -> Plan:

@@ -18,7 +18,7 @@ from dm_control import mjcf
 
 from lcil.scene.objects import ObjectSpec, SceneError, SceneSpec, Shape
 from lcil.scene.object_table import build_table
-from lcil.scene.robot import MAX_OPENING, NATURAL_YAW_OFFSET, REST_POSTURE
+from lcil.scene.robot import MAX_OPENING, NATURAL_YAW_OFFSET, REST_POSTURE, grasp_turn
 from lcil.sim import checks
 from lcil.sim.entities import Bin, Cup, Distractor, TableArena, graspable
 from lcil.sim.ik import ArmIK, gripper_down
@@ -325,7 +325,8 @@ class TableTop:
         boxes = [self.project_bbox(o.spec.shape, o.position, o.xmat, table_frame=True) for _, o in free]
         table, order = build_table(
             [o.spec.class_id for _, o in free], boxes, [self.action_point(i, table_frame=True) for i, _ in free],
-            [o.spec.size for _, o in free], [o.yaw for _, o in free],
+            [o.spec.size for _, o in free],
+            [None if o.yaw is None else grasp_turn(float(o.position[0]), float(o.position[1]), o.yaw) for _, o in free],
         )
         return table, [free[k][0] for k in order]
 

@@ -182,7 +182,9 @@ def test_a_perfect_label_map_of_the_shapes_axis_reads_into_types_sizes_and_yaws(
     come from the outline's top face: all right on the simulator's own labels."""
     import math
 
-    score = DetectionScore()
+    from lcil.scene.robot import grasp_turn
+
+    score, turns = DetectionScore(), []
     for seed in range(6):
         scene = sample_scene(seed, SceneConfig(world=WorldConfig("varied", ("shapes", "camera"))), "eval")
         sim = TableTop(scene)
@@ -193,10 +195,20 @@ def test_a_perfect_label_map_of_the_shapes_axis_reads_into_types_sizes_and_yaws(
             truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i)), o.spec.size,
                       math.atan2(o.xmat[1, 0], o.xmat[0, 0]) if o.spec.type == "block" else None)
                      for i, o in sim.free_objects()]
-            found = [(d.class_id, d.bbox, d.point, d.size, d.yaw) for d in detector.detect(sim.render())]
+            detections = detector.detect(sim.render())
+            found = [(d.class_id, d.bbox, d.point, d.size, d.yaw) for d in detections]
             score.add(truth, found, (sim.camera.height, sim.camera.width))
+            # A block's grasp turn (the table's turn column) from its measured yaw and
+            # centre: the expert's, from the true pose, within the yaw's error.
+            blocks = [o for _, o in sim.free_objects() if o.spec.type == "block"]
+            for d in (d for d in detections if d.type == "block"):
+                o = min(blocks, key=lambda o: math.dist(o.position[:2], d.xy))
+                assert math.dist(o.position[:2], d.xy) < 0.01
+                turn = grasp_turn(float(o.position[0]), float(o.position[1]), o.yaw)
+                turns.append(abs(math.degrees(math.remainder(grasp_turn(*d.xy, d.yaw) - turn, math.pi))))
         finally:
             sim.close()
+    assert turns and max(turns) < 8
     assert score.sized == score.objects >= 20 and score.wrong_size == 0
     assert score.accuracy == 1.0 and score.false_positives == 0, score.confusion
     assert {c for c, _ in score.confusion} & set(range(13, 25))  # blocks or cylinders among them

@@ -1,4 +1,4 @@
-"""The object table's layout: 10 slots of class, box, action point, size and yaw, and
+"""The object table's layout: 10 slots of class, box, action point, size and grasp turn, and
 the cut that lets a policy trained on the older 6 x 7 layout read it."""
 
 import math
@@ -15,9 +15,10 @@ from lcil.scene.object_table import (
     TableLayoutError,
     build_table,
     cut_table,
-    table_yaw,
-    yaw_columns,
+    table_turn,
+    turn_columns,
 )
+from lcil.scene.robot import block_grasp_yaw, grasp_turn, natural_yaw
 
 
 def test_the_layout_extends_the_thesis_one():
@@ -25,28 +26,34 @@ def test_the_layout_extends_the_thesis_one():
     assert FIELDS[:THESIS_FIELDS] == ("class", "x1", "y1", "x2", "y2", "px", "py")
 
 
-@pytest.mark.parametrize("yaw", np.linspace(-math.pi, math.pi, 17))
-def test_a_yaw_reads_back_modulo_a_half_turn(yaw):
-    c = yaw_columns(float(yaw))
-    assert all(0.0 <= v <= 1.0 for v in c)
-    assert np.allclose(c, yaw_columns(float(yaw) + math.pi), atol=1e-12)  # the block's symmetry: one point per pose
-    back = table_yaw([0, 0, 0, 0, 0, 0, 0, 1, *c])
-    assert -math.pi / 2 <= back < math.pi / 2
-    assert abs(math.remainder(back - yaw, math.pi)) < 1e-9
+@pytest.mark.parametrize("turn", np.linspace(-math.pi / 2, math.pi / 2, 13))
+def test_a_grasp_turn_reads_back_and_spans_the_column(turn):
+    flag, value = turn_columns(float(turn))
+    assert flag == 1.0 and 0.0 <= value <= 1.0
+    assert abs(table_turn([0, 0, 0, 0, 0, 0, 0, 1, flag, value]) - turn) < 1e-12
+    assert turn_columns(-math.pi / 2)[1] == 0.0 and turn_columns(math.pi / 2)[1] == 1.0  # the same grasp, both ends
 
 
-def test_no_yaw_is_a_point_the_circle_never_reaches():
-    assert yaw_columns(None) == (0.0, 0.0) and table_yaw([7, 0, 0, 0, 0, 0, 0, 0, 0, 0]) is None
-    near = min(np.hypot(*(np.array(yaw_columns(float(a))) - 0.5)) for a in np.linspace(0, math.pi, 50))
-    assert near > 0.49  # every yawed object sits on the circle of radius 0.5 about (0.5, 0.5)
+def test_no_turn_reads_as_none_and_a_turn_out_of_range_is_an_error():
+    assert turn_columns(None) == (0.0, 0.0) and table_turn([7, 0, 0, 0, 0, 0, 0, 0, 0, 0]) is None
+    with pytest.raises(ValueError, match="grasp turn"):
+        turn_columns(2.0)
 
 
-def test_build_table_fills_size_and_yaw_in_slot_order():
+def test_the_turn_is_what_the_expert_turns_the_wrist_by():
+    for x, y in ((0.4, -0.2), (0.55, 0.3)):
+        for block_yaw in np.linspace(-math.pi, math.pi, 25):
+            turn = grasp_turn(x, y, float(block_yaw))
+            assert -math.pi / 2 - 1e-9 <= turn <= math.pi / 2 + 1e-9
+            assert abs(math.remainder(natural_yaw(x, y) + turn - block_grasp_yaw(x, y, float(block_yaw)), 2 * math.pi)) < 1e-9
+
+
+def test_build_table_fills_size_and_turn_in_slot_order():
     boxes = [(0.5, 0.5, 0.6, 0.6), (0.1, 0.1, 0.2, 0.2), (0.3, 0.2, 0.4, 0.3)]
-    table, order = build_table([14, 1, 7], boxes, sizes=["small", "large", "small"], yaws=[0.4, None, None])
+    table, order = build_table([14, 1, 7], boxes, sizes=["small", "large", "small"], turns=[0.4, None, None])
     assert table.shape == (SLOTS, SLOT_FEATURES) and order == [1, 2, 0]  # by class id
     assert table[:3, 7].tolist() == [1.0, 0.0, 0.0]
-    assert abs(table_yaw(table[2]) - 0.4) < 1e-6 and table_yaw(table[0]) is None
+    assert abs(table_turn(table[2]) - 0.4) < 1e-6 and table_turn(table[0]) is None
     assert not table[3:].any()  # padding
     with pytest.raises(ValueError, match="2 sizes"):
         build_table([1, 7, 8], boxes, sizes=["small", "large"])
@@ -56,7 +63,7 @@ def test_build_table_fills_size_and_yaw_in_slot_order():
 
 def test_cut_table_serves_the_old_layout_and_refuses_what_it_cannot_see():
     boxes = [(0.1 * k, 0.1, 0.1 * k + 0.05, 0.15) for k in range(SLOTS)]
-    six, _ = build_table([1, 2, 3, 7, 8, 13], boxes[:6], sizes=["large"] * 6, yaws=[None] * 5 + [0.3])
+    six, _ = build_table([1, 2, 3, 7, 8, 13], boxes[:6], sizes=["large"] * 6, turns=[None] * 5 + [0.3])
     flat = six.reshape(-1)
     cut = cut_table(flat, THESIS_SLOTS, THESIS_FIELDS)
     assert cut.shape == (THESIS_SLOTS * THESIS_FIELDS,)

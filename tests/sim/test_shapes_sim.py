@@ -52,10 +52,11 @@ def test_each_shape_and_size_is_picked_at_its_yaw_and_placed_upright(obj_type, s
         sim.close()
 
 
-def test_the_object_table_carries_each_objects_size_and_a_blocks_yaw():
+def test_the_object_table_carries_each_objects_size_and_a_blocks_grasp_turn():
     """Ground truth's table on seeded shapes scenes: the size column is the size class,
-    the yaw columns a block's long side as it lies now, (0, 0) for round objects."""
-    from lcil.scene.object_table import table_yaw
+    the turn columns how far the expert's wrist turns for a block as it lies now, (0, 0)
+    for round objects."""
+    from lcil.scene.object_table import table_turn
     from lcil.scene.objects import decode_class
 
     blocks = 0
@@ -69,10 +70,10 @@ def test_the_object_table_carries_each_objects_size_and_a_blocks_yaw():
                 assert decode_class(row[0])[0] == o.spec.type and row[7] == SIZES.index(o.spec.size)
                 if o.spec.type == "block":
                     blocks += 1
-                    yaw = math.atan2(o.xmat[1, 0], o.xmat[0, 0])
-                    assert abs(math.remainder(table_yaw(row) - yaw, math.pi)) < 1e-5
+                    x, y, yaw = float(o.position[0]), float(o.position[1]), math.atan2(o.xmat[1, 0], o.xmat[0, 0])
+                    assert abs(natural_yaw(x, y) + table_turn(row) - block_grasp_yaw(x, y, yaw)) < 1e-5
                 else:
-                    assert table_yaw(row) is None
+                    assert table_turn(row) is None
         finally:
             sim.close()
     assert blocks > 0
@@ -142,7 +143,8 @@ def test_a_shapes_recording_keeps_sizes_and_class_ids_in_dataset_and_log(tmp_pat
     filled = slots[slots[:, 0] > 0]
     assert set(filled[:, 7].tolist()) <= {0.0, 1.0}  # the size column: size classes
     blocks = np.array([decode_class(c)[0] == "block" for c in filled[:, 0]])
-    assert (filled[~blocks, 8:] == 0).all() and (not blocks.any() or np.allclose(np.hypot(*(filled[blocks, 8:].T - 0.5)), 0.5, atol=1e-5))
+    assert (filled[~blocks, 8:] == 0).all() and (filled[blocks, 8] == 1).all()
+    assert ((filled[blocks, 9] >= 0) & (filled[blocks, 9] <= 1)).all()
     tasks = pq.read_table(root / "meta" / "tasks.parquet").to_pandas()
     assert any(("block" in t or "cylinder" in t) for t in tasks.index.astype(str).tolist() + tasks.iloc[:, 0].astype(str).tolist())
 
