@@ -101,7 +101,17 @@ class Chunk:
 
     @property
     def text(self) -> str:
-        return " ".join(self.words)
+        """The chunk's words as typed, a size word the parser bound to its noun
+        (``spoken``, ``lead`` words ahead of it) put back in its place, after the
+        determiners where the chunk is one part of a split phrase."""
+        words: list[str] = []
+        first = next((k for k, (_, t) in enumerate(self.tokens) if t not in ("DT", "PDT", "CD")), 0)
+        for w in self.words:
+            words.append(w)
+            spoken = getattr(w, "spoken", None)
+            if spoken:
+                words.insert(max(len(words) - 1 - w.lead, first), spoken)
+        return " ".join(words)
 
 
 @dataclass

@@ -401,9 +401,13 @@ def _tagged(command: str, model: str):
 
 
 class _Sized(str):
-    """A noun that carries the size adjective bound to it ("large" in "the large red block")."""
+    """A noun that carries the size adjective bound to it ("large" in "the large red block"):
+    the size class, the word as typed ("big") and how many words stood between it and
+    the noun (1: "red"), so a phrase quoted back reads as it was typed."""
 
     size: str
+    spoken: str
+    lead: int
 
 
 # What may stand between a size word and its noun: colour words, "and" / "or" between
@@ -417,6 +421,7 @@ def _bind_sizes(tagged, sizes):
     adjective) hold for "the small blue cup" too."""
     tagged = list(tagged)
     bound: dict[int, str] = {}
+    said: dict[int, tuple[str, int]] = {}
     for at, word in sizes:
         noun = next((k for k in range(at, len(tagged)) if tagged[k][1].startswith("NN")), None)
         if noun is None or any(t not in _BETWEEN_SIZE_AND_NOUN for _, t in tagged[at:noun]):
@@ -425,9 +430,11 @@ def _bind_sizes(tagged, sizes):
         if bound.get(noun, size) != size:
             raise CommandSyntaxError(f"'{word}': one object phrase names one size")
         bound[noun] = size
+        said.setdefault(noun, (word, noun - at))
     for k, size in bound.items():
         sized = _Sized(tagged[k][0])
         sized.size = size
+        sized.spoken, sized.lead = said[k]
         tagged[k] = (sized, tagged[k][1])
     return tagged
 

@@ -154,7 +154,7 @@ def satisfiable_commands(scene: SceneSpec, kind: str) -> list[Command]:
     def of(t: str, attr: str) -> list[str]:
         return sorted({getattr(objects[i], attr) for i in loose if objects[i].type == t})
 
-    sized = {t: of(t, "size") if len(of(t, "size")) > 1 else [] for t in types}
+    sized = {t: sizes if len(sizes := of(t, "size")) > 1 else [] for t in types}  # a size is named where a type has two
     bins = [(ObjectPhrase("bin", objects[i].color), scene.room(i)) for i in scene.bins]
     if len(bins) == 1:
         bins.append((ObjectPhrase("bin", None), bins[0][1]))
@@ -170,12 +170,16 @@ def satisfiable_commands(scene: SceneSpec, kind: str) -> list[Command]:
             groups.append((ObjectPhrase(t, None, None),))
     elif kind == "kitting":
         groups = []
+        def counted(t: str, color: str | None = None, size: str | None = None) -> list[tuple[ObjectPhrase]]:
+            """'one ...' up to every loose object the words fit."""
+            return [(ObjectPhrase(t, color, n, size),) for n in range(1, n_matching(ObjectPhrase(t, color, None, size)) + 1)]
+
         for t in types:
-            groups += [(ObjectPhrase(t, None, n),) for n in range(1, n_matching(ObjectPhrase(t, None, None)) + 1)]
+            groups += counted(t)
             for c in of(t, "color"):
-                groups += [(ObjectPhrase(t, c, n),) for n in range(1, n_matching(ObjectPhrase(t, c, None)) + 1)]
+                groups += counted(t, c)
             for size in sized[t]:
-                groups += [(ObjectPhrase(t, None, n, size),) for n in range(1, n_matching(ObjectPhrase(t, None, None, size)) + 1)]
+                groups += counted(t, size=size)
         described = [(t, c) for t in types for c in of(t, "color")]
         for k, a in enumerate(described):  # two kinds, each named once: "two blue cups and one red block"
             for b in described[k + 1:]:

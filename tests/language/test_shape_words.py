@@ -59,6 +59,10 @@ def test_phrases_without_a_noun_take_any_graspable():
         ("put the cup large in the green bin", CommandSyntaxError, "'large' must stand before the noun"),
         ("pick up the small large block", CommandSyntaxError, "one object phrase names one size"),
         ("put the large cylinder in the green bin", UnsatisfiableError, "large cylinder"),
+        # a phrase is quoted back as typed, its size word in its place
+        ("put the big green cylinder in the yellow bin", UnsatisfiableError, "'the big green cylinder'"),
+        ("put two little red blocks in the green bin", UnsatisfiableError, "'two little red blocks' asks for 2"),
+        ("put the little green and yellow cylinders in the green bin", UnsatisfiableError, "'the little yellow cylinders'"),
         ("put the red block in the bin", UnsatisfiableError, "could be any of 2 bins"),
         ("pick up the large bin", UnsatisfiableError, "only cups can be picked up"),
     ],
