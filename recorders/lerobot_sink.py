@@ -65,10 +65,12 @@ FEATURE_DOCS = {
         "RGB camera beyond the table's far edge looking back at the robot (recorded with --cameras front)."
     ),
     "observation.environment_state": (
-        "Object table F: 6 zero-padded slots of [class, x1, y1, x2, y2, px, py], boxes and points normalised "
+        "Object table F: 10 zero-padded slots of [class, x1, y1, x2, y2, px, py, size, turns, turn], boxes and points normalised "
         "to the image of the top camera at its nominal pose (x right, y down; a world that moves the camera has "
         "its view taken there, so a slot means the same place on the table in every world); (px, py) is the action point: a cup's centre, a bin's next free slot. Class = 1 + 6 * type + colour, type 0 cup / 1 bin / 2 block / 3 cylinder (the last two on the "
-        "shapes axis), colours red, orange, yellow, green, blue, purple; 0 = empty slot. Bins and the graspables outside bins (a cup put away is "
+        "shapes axis), colours red, orange, yellow, green, blue, purple; 0 = empty slot. size: 0 small, 1 large. turns: 1 for a "
+        "block, whose grasp turns with it; turn: how far the wrist turns from its natural yaw to close across it, "
+        "turn / pi + 1/2 (0 and 1 are the same grasp); both 0 for round objects and bins. Bins and the graspables outside bins (a cup put away is "
         "part of its bin), from simulator ground truth at the start of the sub-task's pick (constant "
         "within an episode), slots sorted by class then position."
     ),

@@ -159,7 +159,7 @@ SCHEMAS: dict[str, dict] = {
             "canonical_task": {"type": "string"},
             "target_slot": {"type": "integer"},
             "target_mask": _FLOATS,
-            "object_table": {"type": "array", "items": _FLOATS, "description": "slots of [class, x1, y1, x2, y2, px, py, size, yaw_c, yaw_s] (lcil.scene.object_table)"},
+            "object_table": {"type": "array", "items": _FLOATS, "description": "slots of [class, x1, y1, x2, y2, px, py, size, turns, turn] (lcil.scene.object_table)"},
             "length": {"type": "integer", "description": "frames"},
             "success": {"type": "boolean"},
             "failure": {"type": ["string", "null"]},

@@ -68,7 +68,7 @@ class LcilConfig(PreTrainedConfig):
     word_dim: int = 50
     sentence_dim: int = 32
 
-    # Objects (3.2.1): C slots of [class, x1, y1, x2, y2, px, py, size, yaw_c, yaw_s]
+    # Objects (3.2.1): C slots of [class, x1, y1, x2, y2, px, py, size, turns, turn]
     # (lcil.scene.object_table). Checkpoints of the older 6 x 7 layout still load and
     # serve scenes of at most 6 objects (the table cut to their layout).
     slots: int = 10
