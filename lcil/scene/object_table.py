@@ -42,10 +42,9 @@ SLOTS = 10  # C: the most objects a scene holds
 FIELDS = ("class", "x1", "y1", "x2", "y2", "px", "py", "size", "turns", "turn")
 SLOT_FEATURES = len(FIELDS)
 FEATURE_NAMES = tuple(f"slot{s}.{f}" for s in range(SLOTS) for f in FIELDS)
-# The layout before the shapes axis: 6 slots of class, box and action point. Policies
-# trained on it still serve scenes that fit it (the table cut to its first slots and
-# fields: :func:`cut_table`).
-THESIS_SLOTS, THESIS_FIELDS = 6, 7
+# The layout before the shapes axis was 6 slots of the first 7 fields; a policy trained
+# on it reads this table cut to its first slots and fields (the plug-in's
+# ``LcilPolicy._object_table``), while the scene fits them.
 SIZE_FIELD, TURN_FIELDS = FIELDS.index("size"), slice(FIELDS.index("turns"), FIELDS.index("turn") + 1)
 
 
@@ -104,28 +103,6 @@ def build_table(
         table[slot, SIZE_FIELD] = SIZES.index(sizes[i]) if sizes is not None else 0
         table[slot, TURN_FIELDS] = turn_columns(turns[i] if turns is not None else None)
     return table, order
-
-
-class TableLayoutError(ValueError):
-    """An object table does not fit the layout asked for."""
-
-
-def cut_table(table, slots: int, fields: int):
-    """Tables (..., SLOTS * SLOT_FEATURES) -> (..., slots * fields): each table's first
-    ``slots`` slots and ``fields`` fields (an older layout, e.g. THESIS_SLOTS x
-    THESIS_FIELDS). Refused where a dropped slot holds an object: a policy with fewer
-    slots cannot see it. NumPy arrays and torch tensors alike."""
-    if not (1 <= slots <= SLOTS and 5 <= fields <= SLOT_FEATURES):
-        raise TableLayoutError(f"no layout of {slots} slots x {fields} fields within {SLOTS} x {SLOT_FEATURES}")
-    if table.shape[-1] != SLOTS * SLOT_FEATURES:
-        raise TableLayoutError(f"an object table has {SLOTS * SLOT_FEATURES} values; got {table.shape[-1]}")
-    rows = table.reshape(*table.shape[:-1], SLOTS, SLOT_FEATURES)
-    if (rows[..., slots:, 0] > 0).any():
-        raise TableLayoutError(
-            f"the scene holds more than {slots} objects, beyond a policy with {slots} slots (retrain it on "
-            f"the {SLOTS}-slot layout)"
-        )
-    return rows[..., :slots, :fields].reshape(*table.shape[:-1], slots * fields)
 
 
 def slot_mask(slot_objects: Sequence[int | None], objects: Sequence[int]) -> np.ndarray:

@@ -37,6 +37,12 @@ LABEL_KEYS = (
     KEY_ACTION, KEY_PHASE,
 )
 ACTION_WINDOW_SOURCES = ("delta", "column")
+# The object table lcil records and its runner and env give (lcil.scene.object_table's
+# SLOTS x SLOT_FEATURES), repeated here: the plug-in reads lcil's language module only.
+# A checkpoint of an older, smaller layout (the thesis's 6 slots x 7 fields) reads such
+# a table cut to its own.
+TABLE_SLOTS, TABLE_FIELDS = 10, 10
+SIX_SLOT_LAYOUT = (6, 7)
 
 
 @PreTrainedConfig.register_subclass("lcil")
@@ -200,9 +206,11 @@ class LcilConfig(PreTrainedConfig):
                 f"lcil needs the object table '{OBS_ENV_STATE}' among the input features; got {sorted(self.input_features)}"
             )
         if tuple(env.shape) != (self.slots * self.slot_features,):
+            slots, fields = SIX_SLOT_LAYOUT
             hint = (
-                " (a dataset recorded before the 10-slot table: train with --policy.slots=6 --policy.slot_features=7)"
-                if tuple(env.shape) == (6 * 7,) else ""
+                f" (a dataset recorded before the {TABLE_SLOTS}-slot table: train with --policy.slots={slots} "
+                f"--policy.slot_features={fields})"
+                if tuple(env.shape) == (slots * fields,) else ""
             )
             raise ValueError(
                 f"'{OBS_ENV_STATE}' must hold {self.slots} slots of {self.slot_features} values "

@@ -32,8 +32,6 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 from torch import Tensor, nn
 
-from lcil.scene.object_table import SLOT_FEATURES, SLOTS, TableLayoutError, cut_table
-
 from . import dmp
 from .configuration_lcil import (
     ACTION_WINDOW,
@@ -44,6 +42,8 @@ from .configuration_lcil import (
     PHASE_STEP,
     START_STATE,
     SUBTASK_START,
+    TABLE_FIELDS,
+    TABLE_SLOTS,
     TARGET_MASK,
     TARGET_SLOT,
     LcilConfig,
@@ -264,11 +264,15 @@ class LcilPolicy(PreTrainedPolicy):
         c = self.config
         own = (c.slots * c.slot_features,)
         table = _require(batch, OBS_ENV_STATE)
-        if table.shape[-1:] != own and table.shape[-1] == SLOTS * SLOT_FEATURES:
-            try:
-                return cut_table(table, c.slots, c.slot_features)
-            except TableLayoutError as e:
-                raise MalformedBatchError(f"'{OBS_ENV_STATE}': {e}") from e
+        wider = c.slots <= TABLE_SLOTS and c.slot_features <= TABLE_FIELDS
+        if table.shape[-1:] != own and table.shape[-1] == TABLE_SLOTS * TABLE_FIELDS and wider:
+            rows = table.reshape(*table.shape[:-1], TABLE_SLOTS, TABLE_FIELDS)
+            if (rows[..., c.slots :, 0] > 0).any():
+                raise MalformedBatchError(
+                    f"'{OBS_ENV_STATE}': the scene holds more than {c.slots} objects, beyond this policy's {c.slots} "
+                    f"slots (retrain it on the {TABLE_SLOTS}-slot layout)"
+                )
+            return rows[..., : c.slots, : c.slot_features].reshape(*table.shape[:-1], c.slots * c.slot_features)
         return _require(batch, OBS_ENV_STATE, own)
 
     def _perceive(self, batch: dict) -> tuple[Tensor, Tensor, Tensor]:

@@ -127,30 +127,31 @@ def test_a_checkpoint_of_the_six_slot_layout_still_loads_and_acts(tiny_dataset, 
     # only) reads today's table cut to its layout, and refuses a scene it cannot see.
     from dataclasses import replace
 
-    from lerobot.configs.types import PolicyFeature
+    from lcil.scene.object_table import SLOT_FEATURES
+    from lerobot_policy_lcil.configuration_lcil import SIX_SLOT_LAYOUT, TABLE_FIELDS, TABLE_SLOTS
 
-    from lcil.scene.object_table import THESIS_FIELDS, THESIS_SLOTS, cut_table
-
+    assert (TABLE_SLOTS, TABLE_FIELDS) == (SLOTS, SLOT_FEATURES)  # the plug-in's copy of lcil's layout
+    slots, fields = SIX_SLOT_LAYOUT
     ds, cfg, _, pre, _ = _policy_and_processors(tiny_dataset)
-    old_cfg = make_policy_config("lcil", device="cpu", slots=THESIS_SLOTS, slot_features=THESIS_FIELDS, n_types=2)
+    old_cfg = make_policy_config("lcil", device="cpu", slots=slots, slot_features=fields, n_types=2)
     env = cfg.input_features["observation.environment_state"]
-    old_cfg.input_features = {**cfg.input_features, "observation.environment_state": replace(env, shape=(THESIS_SLOTS * THESIS_FIELDS,))}
+    old_cfg.input_features = {**cfg.input_features, "observation.environment_state": replace(env, shape=(slots * fields,))}
     old_cfg.output_features = dict(cfg.output_features)
-    assert isinstance(old_cfg.input_features["observation.environment_state"], PolicyFeature)
     LcilPolicy(old_cfg, dataset_stats=LeRobotDatasetMetadata("lcil/tiny", root=tiny_dataset).stats).save_pretrained(tmp_path / "old")
     old = LcilPolicy.from_pretrained(tmp_path / "old")
-    assert (old.config.slots, old.config.slot_features) == (THESIS_SLOTS, THESIS_FIELDS)
+    assert (old.config.slots, old.config.slot_features) == SIX_SLOT_LAYOUT
     batch = pre(_batch(ds, cfg, [0, 5, 20]))
     table = batch["observation.environment_state"]
-    assert table.shape[-1] == SLOTS * 10 and not table.view(3, SLOTS, 10)[:, THESIS_SLOTS:].any()
-    own = dict(batch, **{"observation.environment_state": cut_table(table, THESIS_SLOTS, THESIS_FIELDS)})
+    rows = table.view(3, SLOTS, SLOT_FEATURES)
+    assert not rows[:, slots:].any()  # a thesis scene: the padding slots are empty
+    own = dict(batch, **{"observation.environment_state": rows[:, :slots, :fields].reshape(3, -1)})
     old.reset()
     wide = old.select_action(batch)
     old.reset()
     assert torch.equal(wide, old.select_action(own))
-    assert old.last_attention.shape == (3, THESIS_SLOTS)
-    crowded = table.clone().view(3, SLOTS, 10)
-    crowded[:, THESIS_SLOTS, 0] = 1.0  # a seventh object
+    assert old.last_attention.shape == (3, slots)
+    crowded = rows.clone()
+    crowded[:, slots, 0] = 1.0  # a seventh object
     old.reset()
     with pytest.raises(MalformedBatchError, match="more than 6 objects"):
         old.select_action(dict(batch, **{"observation.environment_state": crowded.view(3, -1)}))

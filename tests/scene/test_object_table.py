@@ -1,5 +1,4 @@
-"""The object table's layout: 10 slots of class, box, action point, size and grasp turn, and
-the cut that lets a policy trained on the older 6 x 7 layout read it."""
+"""The object table's layout: 10 slots of class, box, action point, size and grasp turn."""
 
 import math
 
@@ -10,11 +9,7 @@ from lcil.scene.object_table import (
     FIELDS,
     SLOT_FEATURES,
     SLOTS,
-    THESIS_FIELDS,
-    THESIS_SLOTS,
-    TableLayoutError,
     build_table,
-    cut_table,
     table_turn,
     turn_columns,
 )
@@ -23,7 +18,7 @@ from lcil.scene.robot import block_grasp_yaw, grasp_turn, natural_yaw
 
 def test_the_layout_extends_the_thesis_one():
     assert (SLOTS, SLOT_FEATURES) == (10, 10)
-    assert FIELDS[:THESIS_FIELDS] == ("class", "x1", "y1", "x2", "y2", "px", "py")
+    assert FIELDS[:7] == ("class", "x1", "y1", "x2", "y2", "px", "py")  # the 6-slot layout's fields, first
 
 
 @pytest.mark.parametrize("turn", np.linspace(-math.pi / 2, math.pi / 2, 13))
@@ -59,21 +54,3 @@ def test_build_table_fills_size_and_turn_in_slot_order():
         build_table([1, 7, 8], boxes, sizes=["small", "large"])
     with pytest.raises(ValueError, match="do not fit"):
         build_table([1] * (SLOTS + 1), [(0.1, 0.1, 0.2, 0.2)] * (SLOTS + 1))
-
-
-def test_cut_table_serves_the_old_layout_and_refuses_what_it_cannot_see():
-    boxes = [(0.1 * k, 0.1, 0.1 * k + 0.05, 0.15) for k in range(SLOTS)]
-    six, _ = build_table([1, 2, 3, 7, 8, 13], boxes[:6], sizes=["large"] * 6, turns=[None] * 5 + [0.3])
-    flat = six.reshape(-1)
-    cut = cut_table(flat, THESIS_SLOTS, THESIS_FIELDS)
-    assert cut.shape == (THESIS_SLOTS * THESIS_FIELDS,)
-    assert np.array_equal(cut.reshape(THESIS_SLOTS, THESIS_FIELDS), six[:THESIS_SLOTS, :THESIS_FIELDS])
-    batch = np.stack([flat, flat])  # a batch of tables cuts row by row
-    assert np.array_equal(cut_table(batch, THESIS_SLOTS, THESIS_FIELDS), np.stack([cut, cut]))
-    seven, _ = build_table([1, 2, 3, 4, 7, 8, 9], boxes[:7])
-    with pytest.raises(TableLayoutError, match="more than 6 objects"):
-        cut_table(seven.reshape(-1), THESIS_SLOTS, THESIS_FIELDS)
-    with pytest.raises(TableLayoutError, match="has 100 values; got 42"):
-        cut_table(cut, THESIS_SLOTS, THESIS_FIELDS)
-    with pytest.raises(TableLayoutError, match="no layout"):
-        cut_table(flat, SLOTS + 1, THESIS_FIELDS)
