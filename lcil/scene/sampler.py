@@ -2,8 +2,8 @@
 
 1-4 cups, 1-3 bins of distinct colours, at most six objects (the crowd axis: 7-10),
 random poses with enough free space around every object for the open gripper to
-reach it. Recorded
-scenes may also start with cups standing in their bins (``SceneConfig.prefill``).
+reach it. Recorded scenes may also start with cups standing in their bins
+(``SceneConfig.prefill``).
 How a scene looks (lighting, table, camera, distractors) is its world
 (:mod:`lcil.scene.world`, ``SceneConfig.world``), drawn from streams of its own.
 """

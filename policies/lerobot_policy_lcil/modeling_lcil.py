@@ -257,8 +257,8 @@ class LcilPolicy(PreTrainedPolicy):
     # -- inference ------------------------------------------------------------------------------
 
     def _object_table(self, batch: dict) -> Tensor:
-        """The batch's object table in this policy's layout. A table in the library's
-        layout (SLOTS x SLOT_FEATURES: what the runner and the env give) is cut to a
+        """The batch's object table in this policy's layout. A table in lcil's layout
+        (TABLE_SLOTS x TABLE_FIELDS: what the runner and the env give) is cut to a
         policy trained on an older, smaller one (the thesis's 6 slots x 7 fields), and
         refused where it holds more objects than that policy has slots."""
         c = self.config
