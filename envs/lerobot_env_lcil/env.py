@@ -147,7 +147,7 @@ class SubTaskEnv(gym.Env):
         if self.object_table_source == "detector":
             from lcil.perception.select import scene_detector
 
-            detector = scene_detector(self.detector, self.sim.calibration())  # this scene's camera: a world may move it
+            detector = scene_detector(self.detector, self.sim.calibration(), self.sim.scene.world)  # this scene's camera: a world may move it
             table, detections = detector.object_table(self.sim.render())
             slot_objects = [match_detection(d, truth, truth_objects) for d in detections]
         return table.reshape(-1).astype(np.float32), slot_objects

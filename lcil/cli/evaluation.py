@@ -60,10 +60,7 @@ def detector_choice(args) -> bool | str:
     if args.detector == "truth":
         return False
     if args.detector == "hue":
-        if shapes:
-            raise UsageError("the hue detector sees cups and bins only: --axis shapes takes --detector truth or a "
-                             "detector trained with the shapes (lcil train-detector --shapes SHARE)")
-        return True
+        return True  # it reads the shapes where the world holds them (lcil.perception.shape_cues)
     require_detector(args.detector, "--detector")
     if shapes:
         import json

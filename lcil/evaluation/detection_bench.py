@@ -18,34 +18,38 @@ from lcil.evaluation.metrics import strict_json
 from lcil.evaluation.report import save_figure
 from lcil.perception.detector import ColorDetector, Detection, table_of
 from lcil.perception.scoring import DetectionScore, table_rows
+from lcil.perception.select import scene_detector
 from lcil.scene.object_table import SLOTS
 from lcil.scene.objects import COLOR_NAMES, THESIS_TYPES
 from lcil.scene.sampler import SceneConfig, sample_scene
 from lcil.sim.table_top import CameraConfig, ObjectState, TableTop
 
 
-def hue_detector(calibration):
-    return ColorDetector(calibration=calibration)
+def hue_detector(calibration, world=None):
+    """The hue detector for a scene's camera, reading shapes where ``world``'s axes hold them."""
+    return scene_detector(True, calibration, world)
 
 
 def evaluate_first_frames(scenes: int, first_seed: int = 0, split: str = "eval", camera=None, world=None,
                           detectors: dict | None = None) -> DetectionScore | dict[str, DetectionScore]:
     """Detection on the first frame of ``scenes`` random scenes: every object on the table.
     ``world``: a :class:`lcil.scene.world.WorldConfig` (None: the thesis world).
-    ``detectors``: name -> a function of the scene camera's calibration giving a
-    detector, all scored on the same frames (then a score per name); None: the hue detector."""
+    ``detectors``: name -> a function of the scene camera's calibration and the scene's
+    world giving a detector, all scored on the same frames (then a score per name); None:
+    the hue detector."""
     makers = detectors or {"hue": hue_detector}
     scores = {name: DetectionScore() for name in makers}
     config = SceneConfig() if world is None else SceneConfig(world=world)
     sized = world is not None and world.shapes  # objects of two sizes: found means the right size too
     for seed in range(first_seed, first_seed + scenes):
-        sim = TableTop(sample_scene(seed, config, split=split), camera or CameraConfig())
+        scene = sample_scene(seed, config, split=split)
+        sim = TableTop(scene, camera or CameraConfig())
         try:
             truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i)), *(_size_and_yaw(o) if sized else ()))
                      for i, o in enumerate(sim.objects())]
             image = sim.render()
             for name, make in makers.items():
-                found = [(d.class_id, d.bbox, d.point, d.size, d.yaw) for d in make(sim.calibration()).detect(image)]
+                found = [(d.class_id, d.bbox, d.point, d.size, d.yaw) for d in make(sim.calibration(), scene.world).detect(image)]
                 scores[name].add(truth, found, (sim.camera.height, sim.camera.width))
         finally:
             sim.close()
@@ -67,7 +71,7 @@ def evaluate_pick_starts(scenes: int, first_seed: int = 0, split: str = "eval", 
     settings = DemoSettings(scene=config, camera=camera or CameraConfig(), split=split)
     for seed in range(first_seed, first_seed + scenes):
         record = record_command(seed, settings)
-        detector = ColorDetector(calibration=scene_camera(settings.camera.height, settings.camera.width, record.scene.world))
+        detector = hue_detector(scene_camera(settings.camera.height, settings.camera.width, record.scene.world), record.scene.world)
         for ep in record.episodes:
             if ep.action == "pick" and ep.subtask_index > 0 and ep.length:
                 # The recorded table is in the table's frame (the nominal camera's image).
@@ -151,7 +155,7 @@ def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str
         from lcil.perception.learned import LearnedDetector
 
         net = LearnedDetector.load(learned)
-        detectors["learned"] = net.with_calibration
+        detectors["learned"] = lambda calibration, world: net.with_calibration(calibration)
     rows = {"thesis": None, **{a: WorldConfig.preset("varied", a) for a in (axes or (*LOOK_AXES, "all"))}}
     result = {"scenes": scenes, "first_seed": first_seed, "detectors": list(detectors),
               "learned": None if learned is None else str(learned), "axes": {}}
@@ -216,8 +220,6 @@ def snapshot(seed: int, settings: DemoSettings, subtasks_done: int = 0, detector
     """Scene ``seed`` after the expert has performed its command's first ``subtasks_done``
     sub-tasks (cups in bins, the arm back home), and the detector's reading of it
     (``detector``: True for the hue detector, else a trained detector's folder)."""
-    from lcil.perception.select import scene_detector
-
     scene, command, subtasks, _ = plan_scene(seed, settings)
     done = subtasks[:subtasks_done]
     sim = settings.table_top(scene)
@@ -226,7 +228,7 @@ def snapshot(seed: int, settings: DemoSettings, subtasks_done: int = 0, detector
         image = sim.render()
         # The detections as the image shows them (drawn on it), the table in its own
         # frame (the nominal camera's: the two differ where the world moved the camera).
-        reader = scene_detector(detector, sim.calibration())
+        reader = scene_detector(detector, sim.calibration(), scene.world)
         found = reader.detect(image)[:SLOTS]
         table, order = table_of(reader.in_table_frame(found, *image.shape[:2]))
         detections = [found[i] for i in order]

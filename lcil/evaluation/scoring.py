@@ -177,7 +177,7 @@ def score_command(
     sim = TableTop(scene, camera, visual=visual, spare_cups=spares)
     try:
         scorer = Scorer(sim, outcome)
-        world = SimWorld(sim, scene_detector(detector, sim.calibration()), record=record, on_look=scorer.look, perturber=perturber)
+        world = SimWorld(sim, scene_detector(detector, sim.calibration(), sim.scene.world), record=record, on_look=scorer.look, perturber=perturber)
         # Sub-task generation: the parser on what the camera shows, against the
         # expansion of the command on the true scene.
         if isinstance(command, Command):

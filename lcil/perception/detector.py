@@ -22,7 +22,9 @@ import cv2
 import numpy as np
 
 from lcil.scene.object_table import SLOTS, build_table
-from lcil.scene.objects import BIN_OUTER_HALF, BIN_SLOT_OFFSET, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, DEFAULT_SIZE, Coloured
+from lcil.perception.footprint import size_class, top_face
+from lcil.perception.shape_cues import read_graspable
+from lcil.scene.objects import BIN_OUTER_HALF, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, DEFAULT_SIZE, SHAPES, Coloured
 from lcil.scene.robot import grasp_turn
 from lcil.scene.table_frame import move_object, same_camera
 
@@ -130,10 +132,16 @@ def in_frame(d: Detection, source, target) -> Detection:
 class ColorDetector(CalibratedDetector):
     """Detect the scene's objects in (H, W, 3) uint8 RGB frames."""
 
-    def __init__(self, colors: tuple[str, ...] = COLOR_NAMES, calibration=None):
+    def __init__(self, colors: tuple[str, ...] = COLOR_NAMES, calibration=None, shapes: bool = False):
         """``calibration``: the camera's intrinsics and pose (:class:`lcil.sim.camera.Calibration`);
-        None: the arena's top camera at its nominal pose, at the size of each image."""
+        None: the arena's top camera at its nominal pose, at the size of each image.
+        ``shapes``: the scene may hold the shapes axis's objects: each graspable's type,
+        size class and (a block's) yaw are read off its outline and shading
+        (:mod:`lcil.perception.shape_cues`), and each bin's size class. Without it every
+        graspable is a cup and every object its type's default size, as in the thesis
+        world, whose detections this leaves exactly as they were."""
         self.calibration = calibration
+        self.shapes = shapes
         for c in colors:
             if c not in HUE_BANDS:
                 raise ValueError(f"no hue band for colour {c!r}; known: {', '.join(HUE_BANDS)}")
@@ -145,14 +153,16 @@ class ColorDetector(CalibratedDetector):
                 self._hue_to_color[lo:hi] = k
 
     def detect(self, image: np.ndarray) -> list[Detection]:
-        """Free cups and bins in ``image``."""
+        """Free graspables (cups; with ``shapes`` also cylinders and blocks) and bins in ``image``."""
         _check_image(image)
         h, w = image.shape[:2]
         camera = self._camera(h, w)
         ppm = pixels_per_metre(camera)
-        cup_px = 2 * CUP_RADIUS * pixels_per_metre(camera, CUP_HEIGHT)  # the rim, nearer the camera
         bin_px = 2 * BIN_OUTER_HALF * ppm
         min_area = 0.15 * math.pi * (CUP_RADIUS * ppm) ** 2  # a cup with most of it hidden
+        # The widest a graspable's outline may be: the cup's, or the shapes' largest.
+        widest = max(s.radius for (t, _), s in SHAPES.items() if t != "bin") if self.shapes else CUP_RADIUS
+        graspable_px = 1.6 * 2 * widest * pixels_per_metre(camera, CUP_HEIGHT)
 
         hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
         labels = self._hue_to_color[hsv[..., 0]]
@@ -173,25 +183,51 @@ class ColorDetector(CalibratedDetector):
                 size = max(bw, bh)
                 bbox = (x / w, y / h, (x + bw) / w, (y + bh) / h)
                 if size >= 0.55 * bin_px:
-                    points = cv2.findNonZero((comp[y : y + bh, x : x + bw] == j).astype(np.uint8))
-                    points = points + np.array([x, y], dtype=np.int32)
+                    points = _component_pixels(comp, j, x, y, bw, bh)
                     hull = cv2.convexHull(points)
-                    if too_thin_for_a_bin(hull, bin_px):
+                    if not too_thin_for_a_bin(hull, bin_px):
+                        bins.append((Detection("bin", color, bbox, area, size=self._bin_size(points, camera)), hull))
                         continue
-                    bins.append((Detection("bin", color, bbox, area), hull))
-                elif size <= 1.6 * cup_px:
+                    # Too thin for a bin: a large block lying diagonally spans as much.
+                if size <= graspable_px:
                     centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
-                    cups.append((Detection("cup", color, bbox, area, centre), tuple(centroids[j])))
+                    found = Detection("cup", color, bbox, area, centre)
+                    if self.shapes:
+                        found = self._read_shape(found, _component_pixels(comp, j, x, y, bw, bh), hsv, camera)
+                        if found is None:
+                            continue
+                    cups.append((found, tuple(centroids[j])))
                 # Components between the two sizes match neither object; they are dropped.
         free = [cup for cup, centre in cups if not any(cv2.pointPolygonTest(hull, centre, False) >= 0 for _, hull in bins)]
         found_bins = []
         for b, hull in bins:
-            point = self._next_free_slot(hull, labels, hsv, self.colors.index(b.color), camera)
-            found_bins.append(Detection(b.type, b.color, b.bbox, b.pixels, point))
+            point = self._next_free_slot(hull, labels, hsv, self.colors.index(b.color), camera, b.size or DEFAULT_SIZE["bin"])
+            found_bins.append(Detection(b.type, b.color, b.bbox, b.pixels, point, b.size))
         return found_bins + free
 
+    def _bin_size(self, points: np.ndarray, camera) -> str | None:
+        """A bin's size class (with ``shapes``; else None: the default size)."""
+        if not self.shapes:
+            return None
+        face = top_face(points.reshape(-1, 2), camera, BIN_WALL_HEIGHT)
+        return DEFAULT_SIZE["bin"] if face is None else size_class("bin", face)
+
     @staticmethod
-    def _next_free_slot(hull, labels, hsv, color_index, camera) -> tuple[float, float]:
+    def _read_shape(found: Detection, points: np.ndarray, hsv: np.ndarray, camera) -> Detection | None:
+        """``found`` (a graspable-sized component) as the type and size its outline and
+        shading show (:func:`lcil.perception.shape_cues.read_graspable`); a block with its
+        yaw and top face's centre. None: no top face to measure (a sliver)."""
+        pixels = points.reshape(-1, 2)
+        read = read_graspable(pixels, hsv[pixels[:, 1], pixels[:, 0], 2], camera)
+        if read is None:
+            return None
+        kind, size, face = read
+        block = kind == "block"
+        return Detection(kind, found.color, found.bbox, found.pixels, found.point, size,
+                         face.yaw if block else None, face.centre if block else None)
+
+    @staticmethod
+    def _next_free_slot(hull, labels, hsv, color_index, camera, size: str = "small") -> tuple[float, float]:
         """The free slot nearest the robot's base, as the expert chooses it.
 
         The bin's four slot centres lie at table level around its floor's centre
@@ -200,7 +236,7 @@ class ColorDetector(CalibratedDetector):
         colour, its rim and the shade inside it (brightness alone cannot tell: bright
         colours clip at full value for floor and cup alike).
         """
-        floor, slots, radius = slot_centres(hull, camera)
+        floor, slots, radius = slot_centres(hull, camera, size)
         r, c = int(math.floor(floor[1])), int(math.floor(floor[0]))
         floor_value = float(np.median(hsv[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2, 2]))
         free = []
@@ -211,13 +247,19 @@ class ColorDetector(CalibratedDetector):
         return nearest_free(floor, slots, free, camera)
 
 
-def slot_centres(hull: np.ndarray, camera) -> tuple[np.ndarray, list[np.ndarray], int]:
+def _component_pixels(comp: np.ndarray, j: int, x: int, y: int, bw: int, bh: int) -> np.ndarray:
+    """The (N, 1, 2) column, row indices of connected component ``j`` (box x, y, bw, bh)."""
+    return cv2.findNonZero((comp[y : y + bh, x : x + bw] == j).astype(np.uint8)) + np.array([x, y], dtype=np.int32)
+
+
+def slot_centres(hull: np.ndarray, camera, size: str = "small") -> tuple[np.ndarray, list[np.ndarray], int]:
     """A bin's floor centre, its four slot centres (pixels, continuous; around the floor
-    centre along the bin's sides, :func:`bin_floor`) and the radius in pixels of the disc
-    around a slot's centre that a cup standing there would cover most of."""
+    centre along the bin's sides, :func:`bin_floor`; as far out as a bin of ``size``
+    has them) and the radius in pixels of the disc around a slot's centre that a cup
+    standing there would cover most of."""
     floor, axes = bin_floor(hull, camera)  # the bin's middle: never under a cup
     ppm = pixels_per_metre(camera)
-    offset = BIN_SLOT_OFFSET * ppm
+    offset = SHAPES[("bin", size)].slot_offset * ppm
     slots = [floor + offset * (a * axes[0] + b * axes[1]) for a in (1, -1) for b in (1, -1)]
     return floor, slots, max(1, int(round(0.6 * CUP_RADIUS * ppm)))
 

@@ -212,7 +212,7 @@ class LearnedDetector(CalibratedDetector):
                     cups.append(Detection(obj_type, color, bbox, area, centre, size, yaw, xy))
         # a cup inside a bin is the bin's contents, as in the recorded tables
         free = [c for c in cups if not any(cv2.pointPolygonTest(hull, (c.point[0] * w, c.point[1] * h), False) >= 0 for _, hull, _ in bins)]
-        found = [Detection(b.type, b.color, b.bbox, b.pixels, self._next_free_slot(hull, labels, cid, camera), b.size)
+        found = [Detection(b.type, b.color, b.bbox, b.pixels, self._next_free_slot(hull, labels, cid, camera, b.size), b.size)
                  for b, hull, cid in bins]
         return found + free
 
@@ -227,10 +227,11 @@ class LearnedDetector(CalibratedDetector):
         return size_class(obj_type, face), (face.yaw if block else None), (face.centre if block else None)
 
     @staticmethod
-    def _next_free_slot(hull, labels, bin_class: int, camera) -> tuple[float, float]:
-        """The free slot nearest the robot's base: around a free slot's centre the floor
-        is labelled as the bin; a cup there (of any colour) is labelled a cup."""
-        floor, slots, radius = slot_centres(hull, camera)
+    def _next_free_slot(hull, labels, bin_class: int, camera, size: str | None) -> tuple[float, float]:
+        """The free slot nearest the robot's base (as far out as a bin of the measured
+        ``size`` has them): around a free slot's centre the floor is labelled as the
+        bin; a cup there (of any colour) is labelled a cup."""
+        floor, slots, radius = slot_centres(hull, camera, size or "small")
         free = []
         for p in slots:
             patch = disc(labels, p, radius)

@@ -7,13 +7,16 @@ import functools
 from lcil.perception.detector import ColorDetector
 
 
-def scene_detector(detector: bool | str, calibration):
+def scene_detector(detector: bool | str, calibration, world=None):
     """The detector for one scene's camera: the hue detector (True or "hue"), a trained
-    one (its folder; loaded once per process), or none (False: ground-truth tables)."""
+    one (its folder; loaded once per process), or none (False: ground-truth tables).
+    ``world`` (the scene's :class:`lcil.scene.look.WorldSpec` or a
+    :class:`lcil.scene.world.WorldConfig`; None: the thesis world) tells the hue detector
+    whether to read shapes and sizes, as its axes name them (a trained one always does)."""
     if detector is False:
         return None
     if detector is True or detector == "hue":
-        return ColorDetector(calibration=calibration)
+        return ColorDetector(calibration=calibration, shapes=world is not None and "shapes" in world.axes)
     return _learned(str(detector)).with_calibration(calibration)
 
 

@@ -105,3 +105,16 @@ def test_lcil_eval_runs_the_crowd_axis_and_refuses_what_it_does_not_cover(tmp_pa
                                   *extra, "--out", str(tmp_path / "no")], capture_output=True, text=True, timeout=120)
         assert refused.returncode == 2 and message in refused.stderr, refused.stderr[-2000:]
     assert not (tmp_path / "no").exists()
+
+
+def test_lcil_eval_reads_the_shapes_axis_with_the_hue_detector(tmp_path):
+    """The default detector reads the shapes' types, sizes and yaws there (issue 15)."""
+    out = tmp_path / "shapes"
+    proc = subprocess.run([LCIL, "eval", "--expert", "--scenes", "2", "--seed", "5", "--workers", "1", "--videos", "0",
+                           "--quiet", "--world", "varied", "--axis", "shapes", "--out", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["world"] == "varied/shapes" and metrics["detector"] == "hue"
+    assert metrics["overall"]["counts"]["commands"] == 2
+    assert metrics["overall"]["task_completion"] == 1.0 and metrics["overall"]["detection"] == 1.0

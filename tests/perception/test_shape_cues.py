@@ -1,0 +1,121 @@
+"""The hue detector on the shapes axis (lcil.perception.shape_cues): a graspable's type from
+its top face's proportions and a cup's inner wall, its size class and a block's yaw, and a
+bin's size and slots, on real renders of seeded scenes."""
+
+import math
+
+import numpy as np
+import pytest
+
+from lcil.perception.detector import ColorDetector
+from lcil.perception.select import scene_detector
+from lcil.perception.shape_cues import read_graspable
+from lcil.scene.objects import ObjectSpec, SceneSpec
+from lcil.scene.sampler import SceneConfig, sample_scene
+from lcil.scene.world import WorldConfig
+from lcil.sim.table_top import CameraConfig, TableTop
+
+CAMERA = CameraConfig(240, 320)
+
+
+def _detect(scene, detector=None):
+    sim = TableTop(scene, CAMERA)
+    try:
+        reader = detector or ColorDetector(calibration=sim.calibration(), shapes=True)
+        return sim, reader.detect(sim.render()), [sim.object_state(i) for i in range(len(scene.objects))], \
+            [sim.action_point(i) for i in range(len(scene.objects))]
+    finally:
+        sim.close()
+
+
+def _match(found, state):
+    """The detection whose box centre lies nearest the object's projected box centre."""
+    cx, cy = (state.bbox[0] + state.bbox[2]) / 2, (state.bbox[1] + state.bbox[3]) / 2
+    return min(found, key=lambda d: math.hypot((d.bbox[0] + d.bbox[2]) / 2 - cx, (d.bbox[1] + d.bbox[3]) / 2 - cy))
+
+
+@pytest.mark.parametrize("x, y", [(0.5, 0.0), (0.34, 0.3), (0.64, -0.3)])
+def test_every_shape_and_size_reads_as_itself_below_and_far_from_the_camera(x, y):
+    """(0.5, 0) lies straight below the camera, where a cup's inner wall is seen edge-on;
+    the corners see a 6 cm object's side from 25 degrees off its axis."""
+    for t in ("cup", "cylinder", "block"):
+        for size in ("small", "large"):
+            yaw = 0.7 if t == "block" else 0.0
+            _, found, (state,), _ = _detect(SceneSpec(objects=(ObjectSpec(t, "blue", x, y, yaw, size),), seed=0))
+            assert len(found) == 1, (t, size, found)
+            d = found[0]
+            assert (d.type, d.color, d.size) == (t, "blue", size)
+            if t == "block":
+                true_yaw = math.atan2(state.xmat[1, 0], state.xmat[0, 0])
+                assert abs(math.degrees(math.remainder(d.yaw - true_yaw, math.pi))) < 4
+                assert math.dist(d.xy, state.position[:2]) < 0.003
+            else:
+                assert d.yaw is None and d.xy is None
+
+
+def test_a_large_block_lying_diagonally_is_no_thin_bin():
+    """Its outline spans as far as a bin's gate; its width tells it is no bin."""
+    scene = SceneSpec(objects=(ObjectSpec("block", "red", 0.45, 0.31, math.pi / 4, "large"),), seed=0)
+    _, found, _, _ = _detect(scene)
+    assert [(d.type, d.size) for d in found] == [("block", "large")]
+
+
+def test_seeded_shapes_scenes_find_every_object_at_its_size():
+    world = WorldConfig("varied", ("shapes",))
+    n, yaw_errors = 0, []
+    for seed in range(8):
+        scene = sample_scene(seed, SceneConfig(world=world), "eval")
+        _, found, states, _ = _detect(scene)
+        assert len(found) == len(scene.objects), seed
+        for o, state in zip(scene.objects, states):
+            d = _match(found, state)
+            assert (d.type, d.color, d.size) == (o.type, o.color, o.size), (seed, o, d)
+            if o.type == "block":
+                yaw_errors.append(abs(math.degrees(math.remainder(d.yaw - state.yaw, math.pi))))
+            n += 1
+    assert n >= 30 and yaw_errors and max(yaw_errors) < 6
+
+
+@pytest.mark.parametrize("size", ["small", "large"])
+def test_a_bins_next_free_slot_lies_where_its_size_has_it(size):
+    """A large bin's slots lie 7.5 mm further out than a small one's; with a cup in the
+    slot nearest the base the next one is chosen."""
+    bin_ = ObjectSpec("bin", "green", 0.5, 0.1, 0.3, size)
+    sim = TableTop(SceneSpec(objects=(bin_,), seed=0), CAMERA)
+    try:
+        slot_xy = bin_.bin_slot_xy(sim.free_slot(0))
+    finally:
+        sim.close()
+    cup = ObjectSpec("cup", "red", *slot_xy, 0.0, "small")
+    for objects in ((bin_,), (bin_, cup)):
+        sim, found, _, points = _detect(SceneSpec(objects=objects, seed=0))
+        (d,) = [d for d in found if d.type == "bin"]
+        assert d.size == size
+        px = np.array(d.point) * [CAMERA.width, CAMERA.height]
+        assert np.linalg.norm(px - np.array(points[0]) * [CAMERA.width, CAMERA.height]) < 1.5
+
+
+def test_the_thesis_world_reads_the_same_with_or_without_the_shape_cues():
+    """Its cups are large cups and its bins small bins to the shape cues too; without them
+    (the thesis world's detector) every detection carries no measured size."""
+    for seed in range(6):
+        scene = sample_scene(seed, split="eval")
+        sim, plain, _, _ = _detect(scene, ColorDetector())
+        _, sized, _, _ = _detect(scene)
+        assert [(d.type, d.color, d.bbox, d.point) for d in plain] == [(d.type, d.color, d.bbox, d.point) for d in sized]
+        assert {d.size for d in plain} == {None}
+        assert {(d.type, d.size) for d in sized} <= {("cup", "large"), ("bin", "small")}
+
+
+def test_the_scenes_world_switches_the_cues_on():
+    assert not scene_detector(True, None).shapes
+    assert not scene_detector("hue", None, WorldConfig.preset("varied", "lighting")).shapes
+    assert scene_detector(True, None, WorldConfig("varied", ("shapes",))).shapes
+    assert scene_detector(True, None, sample_scene(0, SceneConfig(world=WorldConfig("varied", ("shapes",))), "eval").world).shapes
+
+
+def test_mismatched_pixels_and_values_are_a_clear_error():
+    from lcil.sim.camera import top_camera
+
+    with pytest.raises(ValueError, match="3 pixels but 2 values"):
+        read_graspable(np.zeros((3, 2)), np.zeros(2), top_camera(240, 320))
