@@ -52,11 +52,13 @@ def cmd_eval(args) -> int:
     return 0
 
 
-def detector_choice(args) -> bool | str:
+def detector_choice(args, shapes: bool | None = None) -> bool | str:
     """``--detector``: True for the hue detector, False for the simulator's ground truth
     ("truth": an oracle detector, every other module as usual), else a trained
-    detector's folder (checked)."""
-    shapes = hasattr(args, "world") and world_config(args).shapes  # bench worlds: its rows are the look axes
+    detector's folder (checked: one for scenes with the shapes axis's objects, where
+    ``shapes`` or the command's world says so, must have been trained on them)."""
+    if shapes is None:
+        shapes = hasattr(args, "world") and world_config(args).shapes
     if args.detector == "truth":
         return False
     if args.detector == "hue":
@@ -68,8 +70,9 @@ def detector_choice(args) -> bool | str:
         from lcil.perception.learned import CLASSES, CONFIG_FILE
 
         if json.loads((Path(args.detector) / CONFIG_FILE).read_text()).get("classes") != CLASSES:
-            raise UsageError(f"--detector {args.detector} was trained on cups and bins only: --axis shapes needs one "
-                             "trained with the shapes (lcil train-detector --shapes SHARE) or --detector truth")
+            raise UsageError(f"--detector {args.detector} was trained on cups and bins only: the shapes axis needs "
+                             "the hue detector, one trained with the shapes (lcil train-detector --shapes SHARE) or "
+                             "--detector truth")
     return args.detector
 
 
@@ -255,7 +258,7 @@ def cmd_bench_worlds(args) -> int:
         require_checkpoint(args.policy, "--policy")
     rows = _choose(args.worlds, wt.ROWS, "world row")
     _check_sweep_scenes(args.scenes)
-    detector = detector_choice(args)
+    detector = detector_choice(args, shapes="shapes" in rows)
     from lcil.perception.select import detector_name as name_of
 
     detector_name = name_of(detector)

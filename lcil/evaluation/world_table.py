@@ -3,8 +3,8 @@
 
 A sweep is a folder of ordinary ``lcil eval`` runs, ``<root>/<world>/<runner>/``, so
 each cell can be opened or re-run on its own; the same evaluation scenes (layouts and
-commands) in the look axes' rows, so they differ by the look alone; the crowd row lays
-out its own 7-10 objects a scene.
+commands) in the look axes' rows, so they differ by the look alone; the object axes'
+rows lay out their own objects (shapes and sizes; 7-10 objects a scene).
 """
 
 from __future__ import annotations
@@ -12,11 +12,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from lcil.scene.world import LOOK_AXES, WorldConfig
+from lcil.scene.world import LOOK_AXES, OBJECT_AXES, WorldConfig
 
-# The axes every detector and the policy read; the shapes axis takes a detector of its
-# own (`lcil eval --axis shapes --detector ...`), so it is not a row of one sweep yet.
-ROWS: tuple[str, ...] = ("thesis", *LOOK_AXES, "all", "crowd")
+# Every axis on its own, and the look axes all at once. The shapes row needs a detector
+# that reads the shapes (the hue detector, or one trained with them) and a policy trained
+# on them (README, "More than cups").
+ROWS: tuple[str, ...] = ("thesis", *LOOK_AXES, "all", *OBJECT_AXES)
 RUNNERS: dict[str, str] = {"lcil": "lcil policy", "expert": "expert oracle"}
 
 

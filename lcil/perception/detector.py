@@ -24,7 +24,7 @@ import numpy as np
 from lcil.scene.object_table import SLOTS, build_table
 from lcil.perception.footprint import size_class, top_face
 from lcil.perception.shape_cues import read_graspable
-from lcil.scene.objects import BIN_OUTER_HALF, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, DEFAULT_SIZE, SHAPES, Coloured
+from lcil.scene.objects import BIN_OUTER_HALF, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, DEFAULT_SIZE, SHAPES, Coloured, grasp_turns
 from lcil.scene.robot import grasp_turn
 from lcil.scene.table_frame import move_object, same_camera
 
@@ -222,9 +222,9 @@ class ColorDetector(CalibratedDetector):
         if read is None:
             return None
         kind, size, face = read
-        block = kind == "block"
+        turns = grasp_turns(kind)
         return Detection(kind, found.color, found.bbox, found.pixels, found.point, size,
-                         face.yaw if block else None, face.centre if block else None)
+                         face.yaw if turns else None, face.centre if turns else None)
 
     @staticmethod
     def _next_free_slot(hull, labels, hsv, color_index, camera, size: str = "small") -> tuple[float, float]:

@@ -47,6 +47,7 @@ from lcil.scene.objects import (
     SHAPES,
     THESIS_TYPES,
     decode_class,
+    grasp_turns,
 )
 
 # 0: background; else the object table's class id: every type's (cups and bins, and the
@@ -223,8 +224,8 @@ class LearnedDetector(CalibratedDetector):
         face = top_face(points.reshape(-1, 2), camera, top_height(obj_type))
         if face is None:
             return None, None, None
-        block = obj_type == "block"
-        return size_class(obj_type, face), (face.yaw if block else None), (face.centre if block else None)
+        turns = grasp_turns(obj_type)
+        return size_class(obj_type, face), (face.yaw if turns else None), (face.centre if turns else None)
 
     @staticmethod
     def _next_free_slot(hull, labels, bin_class: int, camera, size: str | None) -> tuple[float, float]:

@@ -97,6 +97,12 @@ class Shape:
         return 2 * min(self.half_x, self.half_y)
 
     @property
+    def turns(self) -> bool:
+        """Whether a grasp follows the object's yaw: a graspable that is not round (a
+        block). A round one closes the same way at any yaw; a bin is not grasped."""
+        return not self.round and not self.inner_half
+
+    @property
     def slot_offset(self) -> float:
         """A bin's slot centres at (+-o, +-o) in its frame."""
         return self.inner_half / 2
@@ -115,6 +121,11 @@ SHAPES: dict[tuple[str, str], Shape] = {
         LARGE_BIN_INNER_HALF,
     ),
 }
+def grasp_turns(obj_type: str) -> bool:
+    """:attr:`Shape.turns` of a type (the same at either size)."""
+    return SHAPES[(obj_type, "small")].turns
+
+
 # The size an object has where a scene description names none: the thesis's cup and
 # bin as they always were (a scene file written before sizes existed reads the same).
 DEFAULT_SIZE: dict[str, str] = {"cup": "large", "bin": "small", "block": "large", "cylinder": "large"}

@@ -11,7 +11,7 @@ How a scene looks (lighting, table, camera, distractors) is its world
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -66,6 +66,9 @@ RECORD_PREFILL = 0.0
 
 
 
+COUNT_FIELDS = ("min_cups", "max_cups", "min_bins", "max_bins", "max_objects")  # what the crowd axis sets itself
+
+
 @dataclass(frozen=True)
 class SceneConfig:
     """What the sampler may put on the table."""
@@ -112,8 +115,8 @@ class SceneConfig:
                 f"{', '.join(self.bin_colors)}"
             )
         if self.world.crowd:
-            counts = (self.min_cups, self.max_cups, self.min_bins, self.max_bins, self.max_objects)
-            if counts != (1, MAX_CUPS, 1, MAX_BINS, MAX_OBJECTS):
+            changed = [f.name for f in fields(self) if f.name in COUNT_FIELDS and getattr(self, f.name) != f.default]
+            if changed:
                 raise SceneError(
                     f"the crowd axis sets its own counts ({CROWD_GRASPABLES[0]}-{CROWD_GRASPABLES[1]} graspables, "
                     f"{CROWD_BINS[0]}-{CROWD_BINS[1]} bins, {CROWD_OBJECTS[0]}-{CROWD_OBJECTS[1]} objects): leave the "

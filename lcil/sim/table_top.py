@@ -62,7 +62,7 @@ class ObjectState:
         """The yaw a grasp must follow, as the object lies now (a push may have turned
         it): a block's long side's direction in the base frame; None for round objects
         and bins (a bin's action point names the slot)."""
-        if not self.spec.graspable or self.spec.shape.round:
+        if not self.spec.shape.turns:
             return None
         return math.atan2(self.xmat[1, 0], self.xmat[0, 0])
 

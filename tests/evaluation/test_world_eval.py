@@ -54,6 +54,24 @@ def test_the_world_sweep_refuses_an_unknown_row_before_any_work(tmp_path):
     assert proc.returncode == 2 and "unknown world row 'fog'" in proc.stderr and not (tmp_path / "w").exists()
 
 
+def test_the_world_sweep_refuses_a_cups_and_bins_detector_for_its_shapes_row(tmp_path):
+    """A detector folder whose network labels the thesis's 13 classes cannot read the shapes
+    row; the sweep says so before any work (without that row it would run)."""
+    import torch
+
+    from lcil.perception.learned import CONFIG_FILE, THESIS_CLASSES, WEIGHTS_FILE, NetConfig, PixelNet
+
+    det = tmp_path / "det"
+    det.mkdir()
+    config = NetConfig(width=4, classes=THESIS_CLASSES)
+    torch.save(PixelNet(config).state_dict(), det / WEIGHTS_FILE)
+    (det / CONFIG_FILE).write_text(json.dumps(config.to_dict()))
+    proc = subprocess.run([LCIL, "bench", "worlds", "--runners", "expert", "--worlds", "thesis,shapes", "--detector", str(det),
+                           "--out", str(tmp_path / "w")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "trained on cups and bins only" in proc.stderr, proc.stderr[-2000:]
+    assert not (tmp_path / "w").exists()
+
+
 def test_lcil_eval_scores_the_world_it_is_given(tmp_path):
     out = tmp_path / "e"
     proc = subprocess.run([LCIL, "eval", "--expert", "--scenes", "2", "--seed", "11", "--workers", "1", "--videos", "0",

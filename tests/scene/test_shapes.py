@@ -144,3 +144,11 @@ def test_commands_respect_a_bins_room_and_draw_reproducibly():
                     assert o.type == s.phrase.type and s.phrase.size in (None, o.size)
         a = draw_command(scene, np.random.default_rng(seed))
         assert a == draw_command(scene, np.random.default_rng(seed))
+
+
+def test_only_a_block_has_a_grasp_that_turns_with_it():
+    """One predicate serves the recorder's yaw, the detectors' and the table's turn columns."""
+    from lcil.scene.objects import SHAPES, grasp_turns
+
+    assert {t for (t, _), s in SHAPES.items() if s.turns} == {"block"}
+    assert [t for t in ("cup", "cylinder", "block", "bin") if grasp_turns(t)] == ["block"]
