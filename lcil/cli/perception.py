@@ -15,10 +15,11 @@ def cmd_detect(args) -> int:
     from lcil.perception.detector import draw
     from lcil.scene.objects import DEFAULT_SIZE
 
-    detector = True
-    if args.detector != "hue":
-        require_detector(args.detector, "--detector")
-        detector = args.detector
+    from lcil.cli.evaluation import detector_choice
+
+    if args.detector == "truth":
+        raise UsageError("lcil detect shows what a detector finds: --detector hue or a trained detector's folder")
+    detector = detector_choice(args)  # a cups-and-bins network is refused on the shapes axis
     shot = snapshot(args.seed, demo_settings(args, split=args.split), args.subtasks, detector)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -4,7 +4,9 @@ No pre-trained detector can be downloaded here, and the scene's objects are
 flat-coloured, so lcil segments by hue: pixels saturated enough to be an object
 (the table and the arm are grey) get the palette colour whose hue band they fall
 in; connected components of one colour are objects; their size tells a cup
-(~5 cm across) from a bin (~16 cm). A cup standing inside a bin is part of the
+(~5 cm across) from a bin (~16 cm). Where the world holds the shapes axis, each
+graspable's outline and shading also tell a cup from a cylinder or a block, and its
+size class (:mod:`lcil.perception.shape_cues`). A cup standing inside a bin is part of the
 bin's contents, not a free object: it is left out of the object table, as the
 recorder's ground truth leaves it out (a cup of the bin's own colour merges into
 the bin and could not be told apart anyway).
@@ -23,7 +25,7 @@ import numpy as np
 
 from lcil.scene.object_table import SLOTS, build_table
 from lcil.perception.footprint import size_class, top_face
-from lcil.perception.shape_cues import read_graspable
+from lcil.perception.shape_cues import MAX_PIXEL, pixel_size, read_graspable
 from lcil.scene.objects import BIN_OUTER_HALF, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, DEFAULT_SIZE, SHAPES, Coloured, grasp_turns
 from lcil.scene.robot import grasp_turn
 from lcil.scene.table_frame import move_object, same_camera
@@ -157,6 +159,10 @@ class ColorDetector(CalibratedDetector):
         _check_image(image)
         h, w = image.shape[:2]
         camera = self._camera(h, w)
+        if self.shapes and pixel_size(camera) > MAX_PIXEL:
+            raise DetectorInputError(f"image {h}x{w} is too coarse to tell the shapes apart: a pixel spans "
+                                     f"{pixel_size(camera) * 1000:.1f} mm at an object's top, the shape cues need "
+                                     f"{MAX_PIXEL * 1000:.1f} mm or less (240x320 or larger)")
         ppm = pixels_per_metre(camera)
         bin_px = 2 * BIN_OUTER_HALF * ppm
         min_area = 0.15 * math.pi * (CUP_RADIUS * ppm) ** 2  # a cup with most of it hidden
@@ -227,7 +233,7 @@ class ColorDetector(CalibratedDetector):
                          face.yaw if turns else None, face.centre if turns else None)
 
     @staticmethod
-    def _next_free_slot(hull, labels, hsv, color_index, camera, size: str = "small") -> tuple[float, float]:
+    def _next_free_slot(hull, labels, hsv, color_index, camera, size: str = DEFAULT_SIZE["bin"]) -> tuple[float, float]:
         """The free slot nearest the robot's base, as the expert chooses it.
 
         The bin's four slot centres lie at table level around its floor's centre
@@ -252,7 +258,7 @@ def _component_pixels(comp: np.ndarray, j: int, x: int, y: int, bw: int, bh: int
     return cv2.findNonZero((comp[y : y + bh, x : x + bw] == j).astype(np.uint8)) + np.array([x, y], dtype=np.int32)
 
 
-def slot_centres(hull: np.ndarray, camera, size: str = "small") -> tuple[np.ndarray, list[np.ndarray], int]:
+def slot_centres(hull: np.ndarray, camera, size: str = DEFAULT_SIZE["bin"]) -> tuple[np.ndarray, list[np.ndarray], int]:
     """A bin's floor centre, its four slot centres (pixels, continuous; around the floor
     centre along the bin's sides, :func:`bin_floor`; as far out as a bin of ``size``
     has them) and the radius in pixels of the disc around a slot's centre that a cup

@@ -43,6 +43,7 @@ from lcil.scene.objects import (
     COLOR_NAMES,
     CUP_HEIGHT,
     CUP_RADIUS,
+    DEFAULT_SIZE,
     OBJECT_TYPES,
     SHAPES,
     THESIS_TYPES,
@@ -213,8 +214,11 @@ class LearnedDetector(CalibratedDetector):
                     cups.append(Detection(obj_type, color, bbox, area, centre, size, yaw, xy))
         # a cup inside a bin is the bin's contents, as in the recorded tables
         free = [c for c in cups if not any(cv2.pointPolygonTest(hull, (c.point[0] * w, c.point[1] * h), False) >= 0 for _, hull, _ in bins)]
-        found = [Detection(b.type, b.color, b.bbox, b.pixels, self._next_free_slot(hull, labels, cid, camera, b.size), b.size)
-                 for b, hull, cid in bins]
+        # A network that knows only the thesis's classes was trained where every bin is the
+        # small one: its slots stay there, whatever a bin measures.
+        sized = self.config.classes == CLASSES
+        found = [Detection(b.type, b.color, b.bbox, b.pixels, self._next_free_slot(hull, labels, cid, camera, b.size if sized else None),
+                           b.size) for b, hull, cid in bins]
         return found + free
 
     @staticmethod
@@ -232,7 +236,7 @@ class LearnedDetector(CalibratedDetector):
         """The free slot nearest the robot's base (as far out as a bin of the measured
         ``size`` has them): around a free slot's centre the floor is labelled as the
         bin; a cup there (of any colour) is labelled a cup."""
-        floor, slots, radius = slot_centres(hull, camera, size or "small")
+        floor, slots, radius = slot_centres(hull, camera, size or DEFAULT_SIZE["bin"])
         free = []
         for p in slots:
             patch = disc(labels, p, radius)

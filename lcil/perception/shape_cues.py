@@ -20,16 +20,26 @@ from __future__ import annotations
 import numpy as np
 
 from lcil.perception.footprint import TopFace, size_class, top_face, top_height
+from lcil.scene.objects import SHAPES
 
 ROUND_ASPECT = 1.2  # a top face longer than this over its width is a block's
 WALL_SHADE = 0.8  # darker than this share of the object's lit top: a wall, seen from above
 MIN_INNER_WALL = 4  # inner-wall pixels that make a round object a cup (cups show 11 or more)
+# Each side of the top face within this of its type's size (measured: within 4 mm):
+# farther, the outline is no one graspable (a strip of a bin's wall, two objects of one
+# colour touching, a cup lying on its side) and nothing is read.
+SIDE_TOLERANCE = 0.008
+# The cues hold at 240x320 (a pixel 2.4 mm across at a graspable's top); the inner wall a
+# cup shows straight below the camera is a ring about 1 mm wide, which coarser images
+# lose (at 120x160 such cups read as cylinders), so coarser ones are refused.
+MAX_PIXEL = 0.0026
 
 
 def read_graspable(pixels: np.ndarray, values: np.ndarray, camera) -> tuple[str, str, TopFace] | None:
     """(type, size class, top face) of the graspable whose outline covers ``pixels``
     ((N, 2) column, row indices) with HSV values ``values`` ((N,)), seen by ``camera``
-    (a :class:`lcil.sim.camera.Calibration`); None where no top face can be measured."""
+    (a :class:`lcil.sim.camera.Calibration`); None where no top face can be measured or
+    it fits no graspable's size (:data:`SIDE_TOLERANCE`)."""
     pixels = np.asarray(pixels).reshape(-1, 2)
     values = np.asarray(values, dtype=np.float64).reshape(-1)
     if len(pixels) != len(values):
@@ -44,7 +54,16 @@ def read_graspable(pixels: np.ndarray, values: np.ndarray, camera) -> tuple[str,
         kind = "cup" if inner_wall_pixels(pixels, values, face, camera, height) >= MIN_INNER_WALL else "cylinder"
     if top_height(kind) != height:  # measured in another plane: measure again in its own
         face = top_face(pixels, camera, top_height(kind)) or face
-    return kind, size_class(kind, face), face
+    size = size_class(kind, face)
+    shape = SHAPES[(kind, size)]
+    if abs(face.long - 2 * max(shape.half_x, shape.half_y)) > SIDE_TOLERANCE or abs(face.short - shape.width) > SIDE_TOLERANCE:
+        return None
+    return kind, size, face
+
+
+def pixel_size(camera, height: float = top_height("cup")) -> float:
+    """How wide one of ``camera``'s pixels is at ``height`` above the table, metres."""
+    return (camera.position[2] - height) / camera.focal
 
 
 def inner_wall_pixels(pixels: np.ndarray, values: np.ndarray, face: TopFace, camera, height: float) -> int:
@@ -57,5 +76,4 @@ def inner_wall_pixels(pixels: np.ndarray, values: np.ndarray, face: TopFace, cam
     reach = np.hypot(on_top[:, 0] - face.centre[0], on_top[:, 1] - face.centre[1])
     # Inside the rim by a pixel: a cup's inner wall lies just inside it where the camera
     # looks straight in, a cylinder's side wall never does.
-    pixel = (camera.position[2] - height) / camera.focal
-    return int((reach < face.short / 2 - pixel).sum())
+    return int((reach < face.short / 2 - pixel_size(camera, height)).sum())

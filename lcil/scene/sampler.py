@@ -120,7 +120,7 @@ class SceneConfig:
                 raise SceneError(
                     f"the crowd axis sets its own counts ({CROWD_GRASPABLES[0]}-{CROWD_GRASPABLES[1]} graspables, "
                     f"{CROWD_BINS[0]}-{CROWD_BINS[1]} bins, {CROWD_OBJECTS[0]}-{CROWD_OBJECTS[1]} objects): leave the "
-                    "cup, bin and object limits (--cups, --bins, --max-objects) at their defaults"
+                    f"cup, bin and object limits (--cups, --bins, --max-objects) at their defaults; changed: {', '.join(changed)}"
                 )
             if CROWD_BINS[1] > len(self.bin_colors):
                 raise SceneError(f"the crowd axis's {CROWD_BINS[1]} bins need as many distinct bin colours; got "

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from lcil.perception.detector import ColorDetector
+from lcil.perception.detector import ColorDetector, DetectorInputError
 from lcil.perception.select import scene_detector
 from lcil.perception.shape_cues import read_graspable
 from lcil.scene.objects import ObjectSpec, SceneSpec
@@ -119,3 +119,52 @@ def test_mismatched_pixels_and_values_are_a_clear_error():
 
     with pytest.raises(ValueError, match="3 pixels but 2 values"):
         read_graspable(np.zeros((3, 2)), np.zeros(2), top_camera(240, 320))
+
+
+def test_a_strip_of_colour_or_an_outline_of_no_size_is_no_object():
+    """A strip too thin for a bin (a bin's wall the arm leaves in view) fits no graspable's
+    size either; nor do two same-colour objects merged into one outline."""
+    from lcil.sim.camera import top_camera
+
+    camera = top_camera(240, 320)
+    image = np.full((240, 320, 3), 190, dtype=np.uint8)
+    image[100:104, 60:100] = (230, 20, 20)  # 40 x 4 px: ~10 x 1 cm
+    image[150:170, 200:250] = (20, 20, 230)  # 20 x 50 px: ~5 x 12 cm
+    assert ColorDetector(calibration=camera, shapes=True).detect(image) == []
+    assert [d.type for d in ColorDetector(calibration=camera).detect(image)] == []  # the thesis world's neither
+
+
+def test_images_too_coarse_for_the_cues_are_refused_and_finer_ones_read():
+    scene = SceneSpec(objects=(ObjectSpec("cup", "red", 0.5, 0.0, 0.0, "small"),
+                               ObjectSpec("cylinder", "red", 0.4, 0.2, 0.0, "large")), seed=0)
+    for size, readable in (((120, 160), False), ((480, 640), True)):
+        sim = TableTop(scene, CameraConfig(*size))
+        try:
+            detector = ColorDetector(calibration=sim.calibration(), shapes=True)
+            if readable:
+                assert sorted((d.type, d.size) for d in detector.detect(sim.render())) == [("cup", "small"), ("cylinder", "large")]
+            else:
+                with pytest.raises(DetectorInputError, match="too coarse to tell the shapes apart"):
+                    detector.detect(sim.render())
+        finally:
+            sim.close()
+
+
+def test_lcil_detect_writes_the_shapes_types_sizes_and_yaws(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    lcil = str(Path(sys.executable).with_name("lcil"))
+    proc = subprocess.run([lcil, "detect", "--world", "varied", "--axis", "shapes", "--seed", "3", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    (found,) = tmp_path.glob("detect-eval-3.json")
+    shot = json.loads(found.read_text())
+    key = lambda o: (o["type"], o["color"], o["size"])  # noqa: E731
+    assert sorted(map(key, shot["detections"])) == sorted(map(key, shot["ground_truth"]))
+    assert all((d["yaw"] is None) == (d["type"] != "block") for d in shot["detections"])
+    refused = subprocess.run([lcil, "detect", "--detector", "truth", "--out", str(tmp_path / "no")],
+                             capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and "shows what a detector finds" in refused.stderr
