@@ -8,6 +8,8 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
+from lcil.scene.object_table import SLOT_FEATURES, SLOTS
+
 DEFAULT_EPISODE_STEPS = 120  # 12 s at 10 fps; the expert's sub-tasks take 3-6 s
 
 
@@ -32,13 +34,13 @@ class LcilEnv(EnvConfig):
     visual: str = "low"  # the Panda's visual model in the camera, as the recorder's --visual
     perturb: str | None = None  # a perturbation of lcil.sim.perturb, as lcil eval --perturb
     world: str = "thesis"  # how scenes look, as lcil eval --world: thesis or varied
-    axis: str | None = None  # with world varied, only this axis (lighting, table, camera, clutter; None: all)
+    axis: str | None = None  # with world varied, only this axis (lighting, table, camera, clutter, shapes, crowd; None: all)
     detector: str = "hue"  # with object_table detector: hue, or the folder of a detector from lcil train-detector
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(8,)),
             "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(8,)),
-            "environment_state": PolicyFeature(type=FeatureType.ENV, shape=(42,)),
+            "environment_state": PolicyFeature(type=FeatureType.ENV, shape=(SLOTS * SLOT_FEATURES,)),  # the object table
         }
     )
     features_map: dict[str, str] = field(

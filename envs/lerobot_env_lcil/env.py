@@ -77,6 +77,8 @@ class SubTaskEnv(gym.Env):
                                         f"({WEIGHTS_FILE} and {CONFIG_FILE}; lcil train-detector makes one)")
         self.detector = detector
         scene = SceneConfig(world=WorldConfig.preset(world, axis))  # an unknown world or axis: SceneError naming it
+        if object_table == "detector" and scene.world.shapes:
+            _check_shapes_detector(detector, image_height, image_width)
         self.settings = DemoSettings(scene=scene, camera=CameraConfig(image_height, image_width), split=split,
                                      labels=labels, visual=visual)
         self.labeler = LABELERS[labels]
@@ -199,3 +201,21 @@ class SubTaskEnv(gym.Env):
             self.sim.close()
             self.sim = None
 
+
+def _check_shapes_detector(detector: str, height: int, width: int) -> None:
+    """A detector that can read the shapes axis at this image size, or a ValueError naming why not."""
+    if detector == "hue":
+        from lcil.perception.shape_cues import MAX_PIXEL, pixel_size
+        from lcil.sim.camera import top_camera
+
+        if pixel_size(top_camera(height, width)) > MAX_PIXEL:
+            raise ValueError(f"images of {height}x{width} are too coarse for the hue detector to tell the shapes "
+                             "apart: use 240x320 or larger")
+        return
+    import json
+
+    from lcil.perception.learned import CLASSES, CONFIG_FILE
+
+    if json.loads((Path(detector) / CONFIG_FILE).read_text()).get("classes") != CLASSES:
+        raise ValueError(f"detector {detector!r} was trained on cups and bins only: the shapes axis needs the hue "
+                         "detector or one trained with the shapes (lcil train-detector --shapes SHARE)")

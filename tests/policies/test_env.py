@@ -59,6 +59,14 @@ def test_holding_still_fails_by_timeout_and_seeds_repeat():
     vec.close()
 
 
+def test_the_env_configs_features_are_the_envs_observations():
+    cfg, vec = _env("LcilPick-v0")
+    space = vec.envs[0].unwrapped.observation_space
+    assert cfg.features["environment_state"].shape == space["environment_state"].shape
+    assert cfg.features["agent_pos"].shape == space["agent_pos"].shape
+    vec.close()
+
+
 def test_the_env_registers_with_gymnasium():
     register_third_party_plugins()
     import lerobot_env_lcil  # noqa: F401
@@ -148,3 +156,17 @@ def test_the_env_builds_varied_worlds_and_names_a_bad_world_axis_or_detector(tmp
         _env("LcilPick-v0", axis="lighting")
     with pytest.raises(FileNotFoundError, match="neither 'hue' nor a folder holding a trained detector"):
         _env("LcilPick-v0", detector=str(tmp_path))
+    # the shapes axis: a detector that reads it, at a size it reads
+    with pytest.raises(ValueError, match="too coarse for the hue detector"):
+        _env("LcilPick-v0", world="varied", axis="shapes", observation_height=120, observation_width=160)
+    import json
+
+    import torch
+
+    from lcil.perception.learned import CONFIG_FILE, THESIS_CLASSES, WEIGHTS_FILE, NetConfig, PixelNet
+
+    config = NetConfig(width=4, classes=THESIS_CLASSES)
+    torch.save(PixelNet(config).state_dict(), tmp_path / WEIGHTS_FILE)
+    (tmp_path / CONFIG_FILE).write_text(json.dumps(config.to_dict()))
+    with pytest.raises(ValueError, match="trained on cups and bins only"):
+        _env("LcilPick-v0", world="varied", axis="shapes", detector=str(tmp_path))
