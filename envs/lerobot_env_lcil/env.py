@@ -212,10 +212,8 @@ def _check_shapes_detector(detector: str, height: int, width: int) -> None:
             raise ValueError(f"images of {height}x{width} are too coarse for the hue detector to tell the shapes "
                              "apart: use 240x320 or larger")
         return
-    import json
+    from lcil.perception.learned import knows_shapes
 
-    from lcil.perception.learned import CLASSES, CONFIG_FILE
-
-    if json.loads((Path(detector) / CONFIG_FILE).read_text()).get("classes") != CLASSES:
+    if not knows_shapes(detector):
         raise ValueError(f"detector {detector!r} was trained on cups and bins only: the shapes axis needs the hue "
                          "detector or one trained with the shapes (lcil train-detector --shapes SHARE)")

@@ -65,11 +65,9 @@ def detector_choice(args, shapes: bool | None = None) -> bool | str:
         return True  # it reads the shapes where the world holds them (lcil.perception.shape_cues)
     require_detector(args.detector, "--detector")
     if shapes:
-        import json
+        from lcil.perception.learned import knows_shapes
 
-        from lcil.perception.learned import CLASSES, CONFIG_FILE
-
-        if json.loads((Path(args.detector) / CONFIG_FILE).read_text()).get("classes") != CLASSES:
+        if not knows_shapes(args.detector):
             raise UsageError(f"--detector {args.detector} was trained on cups and bins only: the shapes axis needs "
                              "the hue detector, one trained with the shapes (lcil train-detector --shapes SHARE) or "
                              "--detector truth")

@@ -61,6 +61,12 @@ CUP_MIN_AREA = 0.4  # of a whole cup's top view: smaller cup parts are dropped
 CONFIG_FILE = "detector.json"
 
 
+def knows_shapes(folder: str | Path) -> bool:
+    """Whether the detector saved in ``folder`` labels every type (trained with the
+    shapes), not the thesis's cups and bins only."""
+    return json.loads((Path(folder) / CONFIG_FILE).read_text()).get("classes") == CLASSES
+
+
 @dataclass(frozen=True)
 class NetConfig:
     width: int = 16  # channels of the first stage; later stages double it
