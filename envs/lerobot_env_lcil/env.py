@@ -205,12 +205,12 @@ class SubTaskEnv(gym.Env):
 def _check_shapes_detector(detector: str, height: int, width: int) -> None:
     """A detector that can read the shapes axis at this image size, or a ValueError naming why not."""
     if detector == "hue":
-        from lcil.perception.shape_cues import MAX_PIXEL, pixel_size
+        from lcil.perception.shape_cues import resolution_problem
         from lcil.sim.camera import top_camera
 
-        if pixel_size(top_camera(height, width)) > MAX_PIXEL:
-            raise ValueError(f"images of {height}x{width} are too coarse for the hue detector to tell the shapes "
-                             "apart: use 240x320 or larger")
+        coarse = resolution_problem(top_camera(height, width))
+        if coarse:
+            raise ValueError(f"images of {height}x{width} are too coarse for the hue detector to tell the shapes apart: {coarse}")
         return
     from lcil.perception.learned import knows_shapes
 

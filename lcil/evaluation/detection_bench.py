@@ -152,10 +152,7 @@ def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str
     out.mkdir(parents=True, exist_ok=True)
     detectors = {"hue": hue_detector}
     if learned is not None:
-        from lcil.perception.learned import LearnedDetector
-
-        net = LearnedDetector.load(learned)
-        detectors["learned"] = lambda calibration, world: net.with_calibration(calibration)
+        detectors["learned"] = lambda calibration, world: scene_detector(str(learned), calibration, world)
     rows = {"thesis": None, **{a: WorldConfig.preset("varied", a) for a in (axes or (*LOOK_AXES, "all"))}}
     result = {"scenes": scenes, "first_seed": first_seed, "detectors": list(detectors),
               "learned": None if learned is None else str(learned), "axes": {}}

@@ -25,7 +25,7 @@ import numpy as np
 
 from lcil.scene.object_table import SLOTS, build_table
 from lcil.perception.footprint import size_class, top_face
-from lcil.perception.shape_cues import MAX_PIXEL, pixel_size, read_graspable
+from lcil.perception.shape_cues import read_graspable, resolution_problem
 from lcil.scene.objects import BIN_OUTER_HALF, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, DEFAULT_SIZE, SHAPES, Coloured, grasp_turns
 from lcil.scene.robot import grasp_turn
 from lcil.scene.table_frame import move_object, same_camera
@@ -159,10 +159,9 @@ class ColorDetector(CalibratedDetector):
         _check_image(image)
         h, w = image.shape[:2]
         camera = self._camera(h, w)
-        if self.shapes and pixel_size(camera) > MAX_PIXEL:
-            raise DetectorInputError(f"image {h}x{w} is too coarse to tell the shapes apart: a pixel spans "
-                                     f"{pixel_size(camera) * 1000:.1f} mm at an object's top, the shape cues need "
-                                     f"{MAX_PIXEL * 1000:.1f} mm or less (240x320 or larger)")
+        coarse = resolution_problem(camera) if self.shapes else None
+        if coarse:
+            raise DetectorInputError(f"image {h}x{w} is too coarse to tell the shapes apart: {coarse}")
         ppm = pixels_per_metre(camera)
         bin_px = 2 * BIN_OUTER_HALF * ppm
         min_area = 0.15 * math.pi * (CUP_RADIUS * ppm) ** 2  # a cup with most of it hidden
@@ -188,6 +187,7 @@ class ColorDetector(CalibratedDetector):
                     continue  # specks where colours meet
                 size = max(bw, bh)
                 bbox = (x / w, y / h, (x + bw) / w, (y + bh) / h)
+                points = None  # gathered once, where a check needs them
                 if size >= 0.55 * bin_px:
                     points = _component_pixels(comp, j, x, y, bw, bh)
                     hull = cv2.convexHull(points)
@@ -199,7 +199,9 @@ class ColorDetector(CalibratedDetector):
                     centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
                     found = Detection("cup", color, bbox, area, centre)
                     if self.shapes:
-                        found = self._read_shape(found, _component_pixels(comp, j, x, y, bw, bh), hsv, camera)
+                        if points is None:
+                            points = _component_pixels(comp, j, x, y, bw, bh)
+                        found = self._read_shape(found, points, hsv, camera)
                         if found is None:
                             continue
                     cups.append((found, tuple(centroids[j])))

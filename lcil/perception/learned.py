@@ -59,6 +59,12 @@ THESIS_CLASSES = 1 + len(THESIS_TYPES) * len(COLOR_NAMES)
 WEIGHTS_FILE = "detector.pt"
 CUP_MIN_AREA = 0.4  # of a whole cup's top view: smaller cup parts are dropped
 CONFIG_FILE = "detector.json"
+# A bin's slot is taken where graspable labels (a cup of any colour; a block, a cylinder)
+# cover this share of the disc around its centre. The floor's own label is not the test:
+# a shadow or a wall's shade the network calls background there would take a free slot
+# (1.3-2.5 % of empty bins read so, BENCHMARKS.md "The detector's fourth recipe").
+SLOT_TAKEN = 0.3
+GRASPABLE_IDS = np.array([c for c in range(1, CLASSES) if decode_class(c)[0] != "bin"])
 
 
 def knows_shapes(folder: str | Path) -> bool:
@@ -139,13 +145,19 @@ def class_map(segmentation: np.ndarray, class_ids: dict[int, int], distractor: i
 
 
 class LearnedDetector(CalibratedDetector):
-    """Detect cups and bins with a trained :class:`PixelNet` (same interface as
-    :class:`lcil.perception.detector.ColorDetector`)."""
+    """Detect objects with a trained :class:`PixelNet` (same interface as
+    :class:`lcil.perception.detector.ColorDetector`, ``shapes`` included)."""
 
-    def __init__(self, model: PixelNet, config: NetConfig, calibration=None):
+    def __init__(self, model: PixelNet, config: NetConfig, calibration=None, shapes: bool = False):
         self.model = model.eval()
         self.config = config
         self.calibration = calibration
+        # Measure each object's size class and a block's yaw (the shapes axis's scenes), as
+        # the hue detector does. Off, every object reads at its type's default size, the
+        # size the recorded tables of such worlds hold: a cup's outline in a label map
+        # measures a few mm off, and a policy trained where every cup is large must not be
+        # told of a small one that is not there.
+        self.shapes = shapes
 
     @classmethod
     def load(cls, folder: str | Path, calibration=None) -> LearnedDetector:
@@ -163,9 +175,10 @@ class LearnedDetector(CalibratedDetector):
         model.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
         return cls(model, config, calibration)
 
-    def with_calibration(self, calibration) -> LearnedDetector:
-        """The same network for another scene's camera."""
-        return LearnedDetector(self.model, self.config, calibration)
+    def with_calibration(self, calibration, shapes: bool | None = None) -> LearnedDetector:
+        """The same network for another scene's camera (and, given ``shapes``, reading
+        sizes and yaws or not; None keeps this one's choice)."""
+        return LearnedDetector(self.model, self.config, calibration, self.shapes if shapes is None else shapes)
 
     def labels(self, image: np.ndarray) -> np.ndarray:
         """Per-pixel class ids at the image's size."""
@@ -212,19 +225,20 @@ class LearnedDetector(CalibratedDetector):
                 hull = cv2.convexHull(points) if obj_type == "bin" else None
                 if hull is not None and too_thin_for_a_bin(hull, bin_px):
                     continue
-                size, yaw, xy = self._measure(obj_type, points, camera)  # only what is kept is measured
+                # only what is kept is measured, and only where the scene has sizes to tell
+                size, yaw, xy = self._measure(obj_type, points, camera) if self.shapes else (None, None, None)
                 if hull is not None:
-                    bins.append((Detection("bin", color, bbox, area, size=size), hull, int(cid)))
+                    bins.append((Detection("bin", color, bbox, area, size=size), hull))
                 else:
                     centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
                     cups.append(Detection(obj_type, color, bbox, area, centre, size, yaw, xy))
         # a cup inside a bin is the bin's contents, as in the recorded tables
-        free = [c for c in cups if not any(cv2.pointPolygonTest(hull, (c.point[0] * w, c.point[1] * h), False) >= 0 for _, hull, _ in bins)]
+        free = [c for c in cups if not any(cv2.pointPolygonTest(hull, (c.point[0] * w, c.point[1] * h), False) >= 0 for _, hull in bins)]
         # A network that knows only the thesis's classes was trained where every bin is the
         # small one: its slots stay there, whatever a bin measures.
-        sized = self.config.classes == CLASSES
-        found = [Detection(b.type, b.color, b.bbox, b.pixels, self._next_free_slot(hull, labels, cid, camera, b.size if sized else None),
-                           b.size) for b, hull, cid in bins]
+        sized = self.shapes and self.config.classes == CLASSES
+        found = [Detection(b.type, b.color, b.bbox, b.pixels, self._next_free_slot(hull, labels, camera, b.size if sized else None),
+                           b.size) for b, hull in bins]
         return found + free
 
     @staticmethod
@@ -238,13 +252,13 @@ class LearnedDetector(CalibratedDetector):
         return size_class(obj_type, face), (face.yaw if turns else None), (face.centre if turns else None)
 
     @staticmethod
-    def _next_free_slot(hull, labels, bin_class: int, camera, size: str | None) -> tuple[float, float]:
+    def _next_free_slot(hull, labels, camera, size: str | None) -> tuple[float, float]:
         """The free slot nearest the robot's base (as far out as a bin of the measured
-        ``size`` has them): around a free slot's centre the floor is labelled as the
-        bin; a cup there (of any colour) is labelled a cup."""
+        ``size`` has them): a slot is taken where a graspable of any colour stands, its
+        labels covering :data:`SLOT_TAKEN` of the disc around the slot's centre."""
         floor, slots, radius = slot_centres(hull, camera, size or DEFAULT_SIZE["bin"])
         free = []
         for p in slots:
             patch = disc(labels, p, radius)
-            free.append(patch.size > 0 and (patch != bin_class).mean() < 0.1)
+            free.append(patch.size > 0 and np.isin(patch, GRASPABLE_IDS).mean() < SLOT_TAKEN)
         return nearest_free(floor, slots, free, camera)

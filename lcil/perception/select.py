@@ -12,12 +12,13 @@ def scene_detector(detector: bool | str, calibration, world=None):
     one (its folder; loaded once per process), or none (False: ground-truth tables).
     ``world`` (the scene's :class:`lcil.scene.look.WorldSpec` or a
     :class:`lcil.scene.world.WorldConfig`; None: the thesis world) tells the hue detector
-    whether to read shapes and sizes, as its axes name them (a trained one always does)."""
+    whether to read shapes and sizes, as its axes name them (a trained one alike)."""
     if detector is False:
         return None
+    shapes = world is not None and "shapes" in world.axes
     if detector is True or detector == "hue":
-        return ColorDetector(calibration=calibration, shapes=world is not None and "shapes" in world.axes)
-    return _learned(str(detector)).with_calibration(calibration)
+        return ColorDetector(calibration=calibration, shapes=shapes)
+    return _learned(str(detector)).with_calibration(calibration, shapes)
 
 
 @functools.lru_cache(maxsize=2)

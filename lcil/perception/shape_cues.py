@@ -61,6 +61,15 @@ def read_graspable(pixels: np.ndarray, values: np.ndarray, camera) -> tuple[str,
     return kind, size, face
 
 
+def resolution_problem(camera) -> str | None:
+    """Why images from ``camera`` are too coarse for the shape cues (None: fine enough)."""
+    size = pixel_size(camera)
+    if size <= MAX_PIXEL:
+        return None
+    return (f"a pixel spans {size * 1000:.1f} mm at an object's top, the shape cues need "
+            f"{MAX_PIXEL * 1000:.1f} mm or less (240x320 or larger)")
+
+
 def pixel_size(camera, height: float = top_height("cup")) -> float:
     """How wide one of ``camera``'s pixels is at ``height`` above the table, metres."""
     return (camera.position[2] - height) / camera.focal

@@ -10,9 +10,14 @@ stored at the network's input size (the camera image shrunk by its scale).
 
 The network trains on crops, half of them centred on an object or a distractor (most
 of a frame is table), with the frame's brightness, colour temperature and colour
-balance jittered as far as the lights the training split never draws (dimmer, warmer). The loss is class-weighted cross-entropy
-(objects are a few per cent of the pixels) with distractor pixels weighted as the hard
-negatives they are: a red ball must not read as a red cup. Adam with a one-cycle
+balance jittered as far as the lights the training split never draws (dimmer, warmer),
+part of a crop shadowed (a low light's long shadows are held out), the table's and the
+distractors' hues turned (the held-out tables are cool tints, the held-out distractors
+in-between hues), and some cups made solid (their opening filled with the rim's colour)
+and labelled distractors, so that a cup is told by its opening and not by being round
+and coloured. The loss is class-weighted cross-entropy (objects are a few per cent of
+the pixels) with distractor pixels weighted as the hard negatives they are: a red ball
+must not read as a red cup. Adam with a one-cycle
 schedule; weights go to ``<out>/detector.pt`` beside ``detector.json``, outside git
 like the policy's. The rendered frames are kept in ``<out>/frames.npz`` so a second
 fit (other steps, other width) need not render them again (``--frames``).
@@ -32,6 +37,7 @@ THESIS_SHARE = 0.2  # of the scenes: the thesis world, exactly as evaluated
 PREFILL = 0.5  # a bin starts with 1-3 cups in it half the time
 DISTRACTOR = 255  # stored label of a distractor's pixels: background, weighted
 FRAMES_FILE = "frames.npz"
+SOLID_MIN_OPENING = 0.15  # of a cup's pixels: a smaller opening is not filled
 
 
 @dataclass(frozen=True)
@@ -53,6 +59,17 @@ class DetectorRecipe:
     hard_negative: float = 6.0  # loss weight of a distractor pixel against the table's 1
     focus: float = 0.5  # share of crops centred on an object or distractor pixel
     recolour: float = 0.5  # share of crops whose distractors take another hue
+    # Share of crops whose cups are made solid (their cavity filled with the rim's colour)
+    # and labelled as distractors: a cup is told by its opening, and a round, cup-sized
+    # distractor with a flat top (the clutter's held-out standing cylinders) is no cup.
+    solid_cups: float = 0.25
+    # Share of crops whose background (the table, the arm) takes another hue: the training
+    # tables are warm (woods, beiges, greys), the held-out ones cool tints.
+    recolour_table: float = 0.3
+    brightness: tuple[float, float] = (0.45, 1.35)  # a crop's gain, drawn log-uniform
+    # Share of crops darkened in part, as a shadow darkens what lies in it: a low light
+    # (held out) casts long shadows across cups and bins that the training lights do not.
+    shadows: float = 0.5
     width: int = 16
     scale: int = 2
     image_height: int = 240
@@ -198,27 +215,97 @@ def _crops(images, labels, size: int, batch: int, rng, focus: float = 0.0):
     return img, lab
 
 
-def _photometric(x, rng):
-    """Each crop's brightness (x0.6-1.3), colour temperature and colour balance
-    (x0.92-1.08 per channel) jittered, on inputs in [-1, 1]. The temperature gain
-    (red x(1 + 0.25 t), blue x(1 - 0.35 t), t in [-1, 1]) reaches past the training
-    lights' colours, as far as a 3,000 K lamp shifts them: the held-out lights are
-    warmer and dimmer than any the training scenes draw."""
+def _photometric(x, rng, brightness: tuple[float, float] = (0.45, 1.35)):
+    """Each crop's brightness (a gain drawn log-uniform in ``brightness``), colour
+    temperature and colour balance (x0.92-1.08 per channel) jittered, on inputs in [-1,
+    1]. The temperature gain (red x(1 + 0.25 t), blue x(1 - 0.35 t), t in [-1, 1]) reaches
+    past the training lights' colours, as far as a 3,000 K lamp shifts them; the gain
+    as far down as a dim lamp low over the table takes a lit surface (held out: 0.55 of
+    the light at 35 degrees against the training split's 0.75 at 50 or more), since the
+    held-out lights are warmer and dimmer than any the training scenes draw."""
     import torch
 
     n = x.shape[0]
     t = rng.uniform(-1.0, 1.0, size=n)
     temperature = np.stack([1 + 0.25 * t, np.ones(n), 1 - 0.35 * t], axis=1)
-    gain = rng.uniform(0.6, 1.3, size=(n, 1)) * rng.uniform(0.92, 1.08, size=(n, 3)) * temperature
+    level = np.exp(rng.uniform(np.log(brightness[0]), np.log(brightness[1]), size=(n, 1)))
+    gain = level * rng.uniform(0.92, 1.08, size=(n, 3)) * temperature
     gain = torch.from_numpy(gain.astype(np.float32))[:, :, None, None]
     return ((x + 1.0) * gain - 1.0).clamp(-1.0, 1.0)
 
 
-def _recolour_distractors(x, hard, rng, share: float):
-    """In a ``share`` of the crops, turn the distractors' pixels to another hue (a
-    rotation about the grey axis) and saturation: a distractor is background whatever
-    its colour, so the network must tell it by its shape, not by a hue the training
-    scenes happen to give distractors. Objects keep their colours (their class)."""
+def _shadows(x, rng, share: float):
+    """In a ``share`` of the crops (inputs in [-1, 1]), darken a random part: a half-plane
+    or an ellipse, to 0.35-0.75 of its brightness, its edge softened over a pixel or two."""
+    import cv2
+    import torch
+
+    n, _, h, w = x.shape
+    pick = np.flatnonzero(rng.random(n) < share)
+    if not len(pick):
+        return x
+    x = x.clone()
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    for k in pick:
+        if rng.random() < 0.5:
+            angle = rng.uniform(0, 2 * np.pi)
+            cy, cx = rng.uniform(0, h), rng.uniform(0, w)
+            mask = ((xx - cx) * np.cos(angle) + (yy - cy) * np.sin(angle) > 0).astype(np.float32)
+        else:
+            mask = np.zeros((h, w), np.float32)
+            axes = (int(rng.integers(3, max(4, w // 2))), int(rng.integers(3, max(4, h // 2))))
+            cv2.ellipse(mask, (int(rng.integers(w)), int(rng.integers(h))), axes, float(rng.uniform(0, 180)), 0, 360, 1.0, -1)
+        mask = cv2.GaussianBlur(mask, (0, 0), float(rng.uniform(0.5, 1.5)))
+        factor = 1.0 - (1.0 - float(rng.uniform(0.35, 0.75))) * torch.from_numpy(mask)
+        x[k] = ((x[k] + 1.0) * factor[None] - 1.0).clamp(-1.0, 1.0)
+    return x
+
+
+def _cup_ids() -> np.ndarray:
+    """The class ids of cups (every colour)."""
+    from lcil.perception.learned import CLASSES
+    from lcil.scene.objects import decode_class
+
+    return np.array([c for c in range(1, CLASSES) if decode_class(c)[0] == "cup"])
+
+
+def _solid_cups(images: np.ndarray, labels: np.ndarray, rng, share: float) -> tuple[np.ndarray, np.ndarray]:
+    """In a ``share`` of the crops ((N, h, w, 3) uint8, (N, h, w) class maps), fill each
+    cup's opening with its rim's colour and label it a distractor: what the camera would
+    see of a solid cylinder of that size and colour. The opening is the cup's shaded
+    pixels (under 0.8 of its lit ones' brightness) off its outline's edge, where the
+    inner wall shows; the side wall the camera sees outside the rim is kept. Cups whose
+    opening shows too little to tell (:data:`SOLID_MIN_OPENING`) stay cups."""
+    import cv2
+
+    pick = np.flatnonzero(rng.random(len(images)) < share)
+    if not len(pick):
+        return images, labels
+    images, labels = images.copy(), labels.copy()
+    cups = _cup_ids()
+    for k in pick:
+        mask = np.isin(labels[k], cups).astype(np.uint8)
+        n, comp = cv2.connectedComponents(mask, connectivity=8)
+        value = images[k].max(axis=2).astype(np.float32)
+        for j in range(1, n):
+            part = comp == j
+            lit = float(np.percentile(value[part], 90))
+            inside = cv2.erode(part.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+            opening = inside & (value < 0.8 * lit)
+            rim = part & (value >= 0.8 * lit)
+            if opening.sum() < SOLID_MIN_OPENING * part.sum() or not rim.any():
+                continue  # an opening too small to tell (a cup seen edge-on): a solid one would look the same
+            images[k][opening] = np.median(images[k][rim], axis=0).astype(np.uint8)
+            labels[k][part] = DISTRACTOR
+    return images, labels
+
+
+def _recolour(x, hard, rng, share: float):
+    """In a ``share`` of the crops, turn the pixels of ``hard`` ((N, h, w) bool) to another
+    hue (a rotation about the grey axis) and saturation. Distractors: one is background
+    whatever its colour, so the network must tell it by its shape, not by a hue the
+    training scenes happen to give distractors. The background: the table is background
+    whatever its tint. Objects keep their colours (their class)."""
     import torch
 
     n = x.shape[0]
@@ -267,10 +354,13 @@ def fit(images: np.ndarray, labels: np.ndarray, recipe: DetectorRecipe, log=prin
                           recipe.focus)
         if rng.random() < 0.5:  # the view mirrored: layouts have no handedness
             img, lab = img[:, :, ::-1], lab[:, :, ::-1]
-        lab = torch.from_numpy(np.ascontiguousarray(lab)).long()
+        img, lab = _solid_cups(np.ascontiguousarray(img), np.ascontiguousarray(lab), rng, recipe.solid_cups)
+        lab = torch.from_numpy(lab).long()
         hard = lab == DISTRACTOR
-        x = _recolour_distractors(to_input(img, 1), hard, rng, recipe.recolour)  # already at the input size
-        x = _photometric(x, rng)
+        x = _recolour(to_input(img, 1), hard, rng, recipe.recolour)  # already at the input size
+        x = _recolour(x, lab == 0, rng, recipe.recolour_table)
+        x = _shadows(x, rng, recipe.shadows)
+        x = _photometric(x, rng, recipe.brightness)
         target = lab.masked_fill(hard, 0)
         pixel_weight = weights[target] * torch.where(hard, recipe.hard_negative, 1.0)
         per_pixel = torch.nn.functional.cross_entropy(model(x), target, reduction="none")

@@ -72,13 +72,17 @@ def test_the_world_sweep_refuses_a_cups_and_bins_detector_for_its_shapes_row(tmp
     assert not (tmp_path / "w").exists()
 
 
-def test_lcil_eval_scores_the_world_it_is_given(tmp_path):
-    out = tmp_path / "e"
-    proc = subprocess.run([LCIL, "eval", "--expert", "--scenes", "2", "--seed", "11", "--workers", "1", "--videos", "0",
-                           "--quiet", "--world", "varied", "--axis", "lighting", "--out", str(out)],
+def _expert_eval(out, axis: str, seed: int) -> dict:
+    """``lcil eval --expert`` on two scenes of the varied world's ``axis``: its metrics."""
+    proc = subprocess.run([LCIL, "eval", "--expert", "--scenes", "2", "--seed", str(seed), "--workers", "1", "--videos", "0",
+                           "--quiet", "--world", "varied", "--axis", axis, "--out", str(out)],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    metrics = json.loads((out / "metrics.json").read_text())
+    return json.loads((out / "metrics.json").read_text())
+
+
+def test_lcil_eval_scores_the_world_it_is_given(tmp_path):
+    metrics = _expert_eval(tmp_path / "e", "lighting", 11)
     assert metrics["world"] == "varied/lighting" and metrics["detector"] == "hue"
     assert metrics["overall"]["counts"]["commands"] == 2
 
@@ -108,12 +112,7 @@ def test_the_runner_picks_the_size_the_words_name_and_the_scorer_checks_it():
 
 
 def test_lcil_eval_runs_the_crowd_axis_and_refuses_what_it_does_not_cover(tmp_path):
-    out = tmp_path / "crowd"
-    proc = subprocess.run([LCIL, "eval", "--expert", "--scenes", "2", "--seed", "3", "--workers", "1", "--videos", "0",
-                           "--quiet", "--world", "varied", "--axis", "crowd", "--out", str(out)],
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    metrics = json.loads((out / "metrics.json").read_text())
+    metrics = _expert_eval(tmp_path / "crowd", "crowd", 3)
     counts = metrics["overall"]["counts"]
     assert metrics["world"] == "varied/crowd" and counts["commands"] == 2 and counts["objects"] >= 14
     assert metrics["overall"]["task_completion"] == 1.0
@@ -127,12 +126,7 @@ def test_lcil_eval_runs_the_crowd_axis_and_refuses_what_it_does_not_cover(tmp_pa
 
 def test_lcil_eval_reads_the_shapes_axis_with_the_hue_detector(tmp_path):
     """The default detector reads the shapes' types, sizes and yaws there (issue 15)."""
-    out = tmp_path / "shapes"
-    proc = subprocess.run([LCIL, "eval", "--expert", "--scenes", "2", "--seed", "5", "--workers", "1", "--videos", "0",
-                           "--quiet", "--world", "varied", "--axis", "shapes", "--out", str(out)],
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    metrics = json.loads((out / "metrics.json").read_text())
+    metrics = _expert_eval(tmp_path / "shapes", "shapes", 5)
     assert metrics["world"] == "varied/shapes" and metrics["detector"] == "hue"
     assert metrics["overall"]["counts"]["commands"] == 2
     assert metrics["overall"]["task_completion"] == 1.0 and metrics["overall"]["detection"] == 1.0

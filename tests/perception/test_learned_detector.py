@@ -12,8 +12,10 @@ import numpy as np
 import pytest
 
 from lcil.perception.learned import CLASSES, THESIS_CLASSES, LearnedDetector, NetConfig, PixelNet, class_map
+from lcil.perception.detector import table_of
 from lcil.perception.scoring import DetectionScore
-from lcil.scene.object_table import SLOT_FEATURES, SLOTS
+from lcil.scene.object_table import SIZE_FIELD, SLOT_FEATURES, SLOTS
+from lcil.scene.objects import DEFAULT_SIZE, SIZES
 from lcil.scene.sampler import SceneConfig, sample_scene
 from lcil.scene.world import WorldConfig
 from lcil.sim.table_top import TableTop
@@ -21,7 +23,10 @@ from lcil.training.detector import (
     DISTRACTOR,
     DetectorRecipe,
     _crops,
-    _recolour_distractors,
+    _photometric,
+    _recolour,
+    _shadows,
+    _solid_cups,
     class_weights,
     fit,
     load_frames,
@@ -69,11 +74,65 @@ def test_recolouring_turns_only_the_distractors_hue():
     x[:, 0] = 0.8  # a red frame, in [-1, 1]
     hard = torch.zeros(2, 4, 4, dtype=torch.bool)
     hard[:, :2] = True  # the top half is a distractor
-    out = _recolour_distractors(x, hard, np.random.default_rng(1), share=1.0)
+    out = _recolour(x, hard, np.random.default_rng(1), share=1.0)
     assert torch.equal(out[:, :, 2:], x[:, :, 2:])  # objects and table keep their colours
     assert (out[:, :, :2] - x[:, :, :2]).abs().amax() > 0.1  # the distractor took another hue
     assert out.min() >= -1 and out.max() <= 1 and torch.equal(x[:, 0], torch.full((2, 4, 4), 0.8))  # input untouched
-    assert torch.equal(_recolour_distractors(x, hard, np.random.default_rng(1), share=0.0), x)
+    assert torch.equal(_recolour(x, hard, np.random.default_rng(1), share=0.0), x)
+
+
+def _drawn_cup(opening: bool) -> tuple[np.ndarray, np.ndarray]:
+    """A 24x24 crop holding one red cup (class 1) on grey: a lit rim, and, with
+    ``opening``, a shaded inside."""
+    import cv2
+
+    image = np.full((24, 24, 3), 120, dtype=np.uint8)
+    label = np.zeros((24, 24), dtype=np.uint8)
+    cv2.circle(image, (12, 12), 7, (220, 30, 30), -1)
+    cv2.circle(label, (12, 12), 7, 1, -1)
+    if opening:
+        cv2.circle(image, (12, 12), 4, (90, 10, 10), -1)
+    return image, label
+
+
+def test_solid_cups_fill_the_opening_with_the_rim_and_become_distractors():
+    open_cup, label = _drawn_cup(opening=True)
+    images, labels = np.stack([open_cup, open_cup]), np.stack([label, label])
+    out, out_labels = _solid_cups(images, labels, np.random.default_rng(0), share=1.0)
+    cup = label == 1
+    assert (out_labels[:, cup] == DISTRACTOR).all() and (out_labels[:, ~cup] == 0).all()
+    assert (out[:, 12, 12] == (220, 30, 30)).all()  # the opening took the rim's colour
+    assert (out[:, ~cup] == 120).all()  # the table untouched
+    assert (images[0, 12, 12] == (90, 10, 10)).all() and (labels == label).all()  # inputs untouched
+    # A cup showing no opening stays a cup; a share of 0 changes nothing.
+    flat, flat_label = _drawn_cup(opening=False)
+    kept, kept_labels = _solid_cups(flat[None], flat_label[None], np.random.default_rng(0), share=1.0)
+    assert (kept == flat).all() and (kept_labels == flat_label).all()
+    none, none_labels = _solid_cups(images, labels, np.random.default_rng(0), share=0.0)
+    assert (none == images).all() and (none_labels == labels).all()
+
+
+def test_photometric_gain_reaches_the_brightness_range_it_is_given():
+    import torch
+
+    x = torch.zeros(4000, 3, 1, 1)  # mid grey, 0.5 in [0, 1]
+    out = (_photometric(x, np.random.default_rng(0), brightness=(0.45, 1.35)) + 1.0) / 2.0
+    green = out[:, 1, 0, 0] / 0.5  # the temperature leaves green alone; the balance moves it +-8 %
+    assert green.min() < 0.45 * 1.0 and green.min() > 0.45 * 0.92 - 1e-6
+    assert green.max() > 1.35 * 1.0 and green.max() < 1.35 * 1.08 + 1e-6
+
+
+def test_shadows_only_darken_part_of_a_crop():
+    import torch
+
+    x = torch.full((16, 3, 32, 32), 0.2)
+    out = _shadows(x, np.random.default_rng(3), share=1.0)
+    ratio = (out + 1.0) / (x + 1.0)
+    assert torch.equal(x, torch.full((16, 3, 32, 32), 0.2))  # input untouched
+    assert (ratio <= 1.0 + 1e-6).all() and (ratio.amin(dim=(1, 2, 3)) < 0.8).all()  # every crop has a shadow
+    assert ((ratio > 0.99).flatten(1).any(1)).all()  # and a lit part
+    assert torch.equal(ratio[:, 0], ratio[:, 2])  # a shadow darkens every channel alike
+    assert torch.equal(_shadows(x, np.random.default_rng(3), share=0.0), x)
 
 
 def test_frames_are_kept_and_reused_only_for_the_same_render_settings(tmp_path):
@@ -150,13 +209,49 @@ def test_a_perfect_label_map_reads_into_the_true_objects_and_slots(axis, monkeyp
             detector = LearnedDetector(PixelNet(NetConfig(4, 2)), NetConfig(4, 2), sim.calibration())
             monkeypatch.setattr(detector, "labels", lambda image, m=truth_map: m)
             truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i))) for i, o in sim.free_objects()]
-            found = [(d.class_id, d.bbox, d.point) for d in detector.detect(sim.render())]
+            detections = detector.detect(sim.render())
+            found = [(d.class_id, d.bbox, d.point) for d in detections]
             score.add(truth, found, (sim.camera.height, sim.camera.width))
+            # No shapes axis: every object at its type's default size, as the recorded
+            # tables hold them (an outline measured a few mm small is no small cup).
+            assert all(d.size is None and d.yaw is None for d in detections)
+            table, order = table_of(detections)
+            assert table[: len(order), SIZE_FIELD].tolist() == [SIZES.index(DEFAULT_SIZE[detections[j].type]) for j in order]
         finally:
             sim.close()
     assert score.accuracy == 1.0 and score.false_positives == 0, score.confusion
     bins = np.array(score.point_errors["bin"])
     assert len(bins) >= 4 and bins.max() <= 2.0  # pixels from the true next free slot, cups in the bins
+
+
+def test_a_shadow_on_an_empty_slot_leaves_it_free(monkeypatch):
+    """A slot is taken by a cup standing there, not by floor the network calls
+    background (a shadow, a wall's shade): the simulator's labels with the floor around
+    every slot of an empty bin blanked still give the true next free slot."""
+    import cv2
+
+    from lcil.perception.detector import slot_centres
+
+    sim = TableTop(sample_scene(2, split="eval"))
+    try:
+        truth_map = class_map(sim.segmentation(), {i: o.class_id for i, o in enumerate(sim.scene.objects)})
+        detector = LearnedDetector(PixelNet(NetConfig(4, 2)), NetConfig(4, 2), sim.calibration())
+        camera = sim.calibration()
+        shaded = truth_map.copy()
+        bins = [(i, o) for i, o in enumerate(sim.objects()) if o.spec.type == "bin"]
+        for i, o in bins:
+            x1, y1, x2, y2 = (np.array(o.bbox) * [320, 240, 320, 240]).astype(int)
+            points = np.argwhere(truth_map[y1:y2, x1:x2] == o.spec.class_id)[:, ::-1] + [x1, y1]
+            _, slots, radius = slot_centres(cv2.convexHull(points.astype(np.int32)), camera)
+            for p in slots:  # half of each slot's disc turns background
+                r, c = int(p[1]), int(p[0])
+                shaded[r - radius : r + 1, c - radius : c + radius + 1] = 0
+        monkeypatch.setattr(detector, "labels", lambda image: shaded)
+        found = {d.class_id: d.point for d in detector.detect(sim.render()) if d.type == "bin"}
+        for i, o in bins:
+            assert np.allclose(found[o.spec.class_id], sim.action_point(i), atol=2.0 / 320), (o.spec, found)
+    finally:
+        sim.close()
 
 
 def test_a_thin_strip_or_a_speck_in_an_object_class_is_no_object(monkeypatch):
@@ -190,7 +285,7 @@ def test_a_perfect_label_map_of_the_shapes_axis_reads_into_types_sizes_and_yaws(
         sim = TableTop(scene)
         try:
             truth_map = class_map(sim.segmentation(), {i: o.class_id for i, o in enumerate(scene.objects)})
-            detector = LearnedDetector(PixelNet(NetConfig(4, 2)), NetConfig(4, 2), sim.calibration())
+            detector = LearnedDetector(PixelNet(NetConfig(4, 2)), NetConfig(4, 2), sim.calibration(), shapes=True)
             monkeypatch.setattr(detector, "labels", lambda image, m=truth_map: m)
             truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i)), o.spec.size,
                       math.atan2(o.xmat[1, 0], o.xmat[0, 0]) if o.spec.type == "block" else None)
@@ -252,7 +347,7 @@ def test_a_shapes_share_labels_every_type_and_trains_a_network_for_them(tmp_path
     loaded = LearnedDetector.load(folder)
     sim = TableTop(sample_scene(5, SceneConfig(world=WorldConfig("varied", ("shapes",))), "eval"))
     try:
-        found = loaded.with_calibration(sim.calibration()).detect(sim.render())
+        found = loaded.with_calibration(sim.calibration(), shapes=True).detect(sim.render())
         assert all(d.size in ("small", "large") for d in found)  # measured, however few a tiny net finds
     finally:
         sim.close()
