@@ -65,6 +65,7 @@ CONFIG_FILE = "detector.json"
 # (1.3-2.5 % of empty bins read so, BENCHMARKS.md "The detector's fourth recipe").
 SLOT_TAKEN = 0.3
 GRASPABLE_IDS = np.array([c for c in range(1, CLASSES) if decode_class(c)[0] != "bin"])
+CUP_IDS = np.array([c for c in range(1, CLASSES) if decode_class(c)[0] == "cup"])
 
 
 def knows_shapes(folder: str | Path) -> bool:

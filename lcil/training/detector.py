@@ -215,7 +215,7 @@ def _crops(images, labels, size: int, batch: int, rng, focus: float = 0.0):
     return img, lab
 
 
-def _photometric(x, rng, brightness: tuple[float, float] = (0.45, 1.35)):
+def _photometric(x, rng, brightness: tuple[float, float]):
     """Each crop's brightness (a gain drawn log-uniform in ``brightness``), colour
     temperature and colour balance (x0.92-1.08 per channel) jittered, on inputs in [-1,
     1]. The temperature gain (red x(1 + 0.25 t), blue x(1 - 0.35 t), t in [-1, 1]) reaches
@@ -261,38 +261,32 @@ def _shadows(x, rng, share: float):
     return x
 
 
-def _cup_ids() -> np.ndarray:
-    """The class ids of cups (every colour)."""
-    from lcil.perception.learned import CLASSES
-    from lcil.scene.objects import decode_class
-
-    return np.array([c for c in range(1, CLASSES) if decode_class(c)[0] == "cup"])
-
-
 def _solid_cups(images: np.ndarray, labels: np.ndarray, rng, share: float) -> tuple[np.ndarray, np.ndarray]:
     """In a ``share`` of the crops ((N, h, w, 3) uint8, (N, h, w) class maps), fill each
     cup's opening with its rim's colour and label it a distractor: what the camera would
     see of a solid cylinder of that size and colour. The opening is the cup's shaded
-    pixels (under 0.8 of its lit ones' brightness) off its outline's edge, where the
+    pixels (under the shape cues' WALL_SHADE of its lit ones' brightness) off its outline's edge, where the
     inner wall shows; the side wall the camera sees outside the rim is kept. Cups whose
     opening shows too little to tell (:data:`SOLID_MIN_OPENING`) stay cups."""
     import cv2
+
+    from lcil.perception.learned import CUP_IDS
+    from lcil.perception.shape_cues import WALL_SHADE
 
     pick = np.flatnonzero(rng.random(len(images)) < share)
     if not len(pick):
         return images, labels
     images, labels = images.copy(), labels.copy()
-    cups = _cup_ids()
     for k in pick:
-        mask = np.isin(labels[k], cups).astype(np.uint8)
+        mask = np.isin(labels[k], CUP_IDS).astype(np.uint8)
         n, comp = cv2.connectedComponents(mask, connectivity=8)
         value = images[k].max(axis=2).astype(np.float32)
         for j in range(1, n):
             part = comp == j
             lit = float(np.percentile(value[part], 90))
             inside = cv2.erode(part.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-            opening = inside & (value < 0.8 * lit)
-            rim = part & (value >= 0.8 * lit)
+            opening = inside & (value < WALL_SHADE * lit)
+            rim = part & (value >= WALL_SHADE * lit)
             if opening.sum() < SOLID_MIN_OPENING * part.sum() or not rim.any():
                 continue  # an opening too small to tell (a cup seen edge-on): a solid one would look the same
             images[k][opening] = np.median(images[k][rim], axis=0).astype(np.uint8)
