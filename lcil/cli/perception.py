@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from lcil.cli.common import UsageError, add_scene_options, add_world_options, demo_settings, require_detector
@@ -58,7 +59,9 @@ def cmd_bench_detector(args) -> int:
         require_detector(args.learned, "--learned")
     if args.world == "varied":  # the thesis world, then each axis (or the one asked for)
         axes = None if args.axis is None else (args.axis,)
-        print(world_markdown(world_benchmark(args.scenes, Path(args.out), first_seed=args.seed, axes=axes, learned=args.learned)))
+        result = world_benchmark(args.scenes, Path(args.out), first_seed=args.seed, axes=axes, learned=args.learned,
+                                 log=lambda line: print(line, file=sys.stderr, flush=True))
+        print(world_markdown(result))
         print(f"metrics.json in {args.out}")
         return 0
     if args.axis is not None:

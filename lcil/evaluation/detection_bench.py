@@ -141,11 +141,12 @@ def benchmark(scenes: int, out: Path, first_seed: int = 0) -> dict:
 
 
 def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str, ...] | None = None,
-                    learned: str | Path | None = None) -> dict:
+                    learned: str | Path | None = None, log=None) -> dict:
     """First frames of ``scenes`` evaluation scenes in the thesis world and under each
     axis of the varied world (``axes``: default every axis, then all at once): the
     same layouts each time, so the rows differ by the look alone. The hue detector and,
-    given its folder, the learned one score the same frames."""
+    given its folder, the learned one score the same frames. ``log``: called with a line
+    as each row finishes (a 600-scene row takes minutes)."""
     from lcil.scene.world import LOOK_AXES, WorldConfig
 
     out = Path(out)
@@ -161,6 +162,9 @@ def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str
         scores = evaluate_first_frames(scenes, first_seed, world=world, detectors=detectors)
         result["axes"][name] = {d: sc.as_dict() for d, sc in scores.items()}
         result["axes"][name]["seconds"] = round(time.perf_counter() - started, 1)
+        if log:
+            found = ", ".join(f"{d} {sc.accuracy:.4f} found, {sc.false_positives} false positives" for d, sc in scores.items())
+            log(f"{name}: {found} ({result['axes'][name]['seconds']:.0f} s)")
     (out / "metrics.json").write_text(strict_json(result, indent=2))
     return result
 

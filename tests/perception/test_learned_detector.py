@@ -353,3 +353,28 @@ def test_a_shapes_share_labels_every_type_and_trains_a_network_for_them(tmp_path
         sim.close()
     with pytest.raises(ValueError, match="rendered for other settings"):
         load_frames(folder / "frames.npz", replace(recipe, shapes=0.3))
+
+
+def test_the_detector_bench_scores_both_detectors_on_the_same_frames_row_by_row(tmp_path):
+    """``lcil bench detector --world varied``: the thesis row, then the axis asked for,
+    the hue detector and a learned one (here an untrained network) on the same frames,
+    each row reported as it finishes."""
+    import torch
+
+    from lcil.perception.learned import CONFIG_FILE, WEIGHTS_FILE
+
+    det = tmp_path / "det"
+    det.mkdir()
+    config = NetConfig(width=4, classes=THESIS_CLASSES)
+    torch.save(PixelNet(config).state_dict(), det / WEIGHTS_FILE)
+    (det / CONFIG_FILE).write_text(json.dumps(config.to_dict()))
+    proc = subprocess.run([LCIL, "bench", "detector", "--world", "varied", "--axis", "lighting", "--scenes", "2",
+                           "--learned", str(det), "--out", str(tmp_path / "b")], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = json.loads((tmp_path / "b" / "metrics.json").read_text())["axes"]
+    assert list(rows) == ["thesis", "lighting"]
+    for name, row in rows.items():
+        assert row["hue"]["objects"] == row["learned"]["objects"] > 0  # the same frames
+        line = next(x for x in proc.stderr.splitlines() if x.startswith(f"{name}: "))
+        assert f"hue {row['hue']['accuracy']:.4f} found" in line and "learned" in line
+    assert rows["thesis"]["hue"]["accuracy"] == 1.0  # the hue detector's own world
