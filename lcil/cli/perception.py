@@ -83,10 +83,14 @@ def cmd_train_detector(args) -> int:
     for name in ("scenes", "steps", "batch_size"):
         if getattr(args, name) < 1:
             raise UsageError(f"--{name.replace('_', '-')} must be at least 1; got {getattr(args, name)}")
+    if args.scale not in (1, 2, 4):
+        raise UsageError(f"--scale shrinks the camera's 240x320 image by 1, 2 or 4 before the network; got {args.scale}")
+    if args.crop < 16:
+        raise UsageError(f"--crop must be at least 16 pixels (the network's input is shrunk 8 times); got {args.crop}")
     if not 0.0 <= args.shapes <= 0.8:
         raise UsageError(f"--shapes is a share of the scenes in [0, 0.8] (a fifth are the thesis world's); got {args.shapes}")
     recipe = DetectorRecipe(scenes=args.scenes, steps=args.steps, batch_size=args.batch_size, width=args.width,
-                            workers=args.workers, seed=args.seed, shapes=args.shapes)
+                            workers=args.workers, seed=args.seed, shapes=args.shapes, scale=args.scale, crop=args.crop)
     if args.frames:
         from lcil.training.detector import check_frames
 
@@ -112,6 +116,10 @@ def register(sub) -> None:
     td.add_argument("--steps", type=int, default=DetectorRecipe.steps)
     td.add_argument("--batch-size", type=int, default=DetectorRecipe.batch_size)
     td.add_argument("--width", type=int, default=DetectorRecipe.width, help="channels of the network's first stage")
+    td.add_argument("--scale", type=int, default=DetectorRecipe.scale,
+                    help=f"the camera image is shrunk by this factor for the network (default {DetectorRecipe.scale})")
+    td.add_argument("--crop", type=int, default=DetectorRecipe.crop,
+                    help=f"side of the training crops at the network's input size (default {DetectorRecipe.crop})")
     td.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes rendering the images")
     td.add_argument("--seed", type=int, default=DetectorRecipe.seed)
     td.add_argument("--shapes", type=float, default=DetectorRecipe.shapes,

@@ -378,3 +378,15 @@ def test_the_detector_bench_scores_both_detectors_on_the_same_frames_row_by_row(
         line = next(x for x in proc.stderr.splitlines() if x.startswith(f"{name}: "))
         assert f"hue {row['hue']['accuracy']:.4f} found" in line and "learned" in line
     assert rows["thesis"]["hue"]["accuracy"] == 1.0  # the hue detector's own world
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--scale", "3"], "--scale shrinks the camera's 240x320 image by 1, 2 or 4"),
+    (["--crop", "8"], "--crop must be at least 16 pixels"),
+    (["--steps", "0"], "--steps must be at least 1"),
+    (["--shapes", "0.9"], "--shapes is a share of the scenes in [0, 0.8]"),
+])
+def test_train_detector_refuses_bad_settings_before_any_work(flags, message, tmp_path):
+    proc = subprocess.run([LCIL, "train-detector", "--out", str(tmp_path / "d"), *flags], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and message in proc.stderr, proc.stderr[-2000:]
+    assert not (tmp_path / "d").exists()
