@@ -19,7 +19,7 @@ export HF_HUB_OFFLINE := 1
 # Headless rendering on the CPU (Mesa EGL); MUJOCO_GL=osmesa is the fallback.
 export MUJOCO_GL ?= egl
 
-.PHONY: record test bench bench-perturb bench-worlds train eval venv clean-venv
+.PHONY: record test bench bench-perturb bench-worlds train train-detector eval venv clean-venv
 
 venv: $(ENV)
 
@@ -65,9 +65,18 @@ bench: $(ENV)
 bench-perturb: $(ENV)
 	$(BIN)/lcil bench perturb --out outputs/eval/perturb --policy $(CHECKPOINT) $(ARGS)
 
-# The thesis world and each axis of the varied world, lcil and the expert oracle.
-bench-worlds: $(ENV)
-	$(BIN)/lcil bench worlds --out outputs/eval/worlds --policy $(CHECKPOINT) $(ARGS)
+# The learned detector (lcil train-detector's recipe; weights outside git, like the
+# policy's): trained once, kept.
+DETECTOR ?= outputs/detector
+train-detector: $(DETECTOR)/detector.pt
+$(DETECTOR)/detector.pt: | $(ENV)
+	$(BIN)/lcil train-detector --out $(DETECTOR)
+
+# The thesis world and each axis of the varied world, lcil and the expert oracle, 600
+# scenes a cell, both through the learned detector (trained first if missing);
+# finished cells are kept. The table and plot go to outputs/eval/worlds.
+bench-worlds: $(ENV) $(DETECTOR)/detector.pt
+	$(BIN)/lcil bench worlds --out outputs/eval/worlds --policy $(CHECKPOINT) --detector $(DETECTOR) $(ARGS)
 
 clean-venv:
 	rm -rf $(VENV)
