@@ -38,6 +38,7 @@ PREFILL = 0.5  # a bin starts with 1-3 cups in it half the time
 DISTRACTOR = 255  # stored label of a distractor's pixels: background, weighted
 FRAMES_FILE = "frames.npz"
 SOLID_MIN_OPENING = 0.15  # of a cup's pixels: a smaller opening is not filled
+FAINT_OPENING = (0.3, 0.8)  # how far a faint opening is brightened towards the rim
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,11 @@ class DetectorRecipe:
     # and labelled as distractors: a cup is told by its opening, and a round, cup-sized
     # distractor with a flat top (the clutter's held-out standing cylinders) is no cup.
     solid_cups: float = 0.25
+    # Share of crops whose cups' openings are brightened part of the way to the rim (the
+    # cups stay cups): under a low light the inner wall is lit and the opening faint.
+    # Tried at 0.3 and not adopted: 0.3 % more found under light, a quarter more false
+    # positives under clutter (BENCHMARKS.md, "Two recipes tried").
+    faint_openings: float = 0.0
     # Share of crops whose background (the table, the arm) takes another hue: the training
     # tables are warm (woods, beiges, greys), the held-out ones cool tints.
     recolour_table: float = 0.3
@@ -261,19 +267,31 @@ def _shadows(x, rng, share: float):
     return x
 
 
-def _solid_cups(images: np.ndarray, labels: np.ndarray, rng, share: float) -> tuple[np.ndarray, np.ndarray]:
-    """In a ``share`` of the crops ((N, h, w, 3) uint8, (N, h, w) class maps), fill each
-    cup's opening with its rim's colour and label it a distractor: what the camera would
-    see of a solid cylinder of that size and colour. The opening is the cup's shaded
-    pixels (under the shape cues' WALL_SHADE of its lit ones' brightness) off its outline's edge, where the
-    inner wall shows; the side wall the camera sees outside the rim is kept. Cups whose
-    opening shows too little to tell (:data:`SOLID_MIN_OPENING`) stay cups."""
+def _fill_openings(images: np.ndarray, labels: np.ndarray, rng, solid: float, faint: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Change what a crop's cups show of their openings ((N, h, w, 3) uint8, (N, h, w)
+    class maps). In a ``solid`` share of the crops each cup's opening is filled with its
+    rim's colour and the cup labelled a distractor: what the camera would see of a solid
+    cylinder of that size and colour. In a further ``faint`` share the opening
+    is only brightened towards the rim (a :data:`FAINT_OPENING` part of the way) and the
+    cup stays a cup: a light low over the table lights the inner wall, and a cup's
+    opening then shows as a faint crescent, not the dark one the training lights give
+    (the held-out lights' misses; tried, BENCHMARKS.md "Two recipes tried").
+
+    The opening is the cup's shaded pixels (under the shape cues' WALL_SHADE of its lit
+    ones' brightness) off its outline's edge, where the inner wall shows; the side wall
+    the camera sees outside the rim is kept. Cups whose opening shows too little to
+    tell (:data:`SOLID_MIN_OPENING`) are left as they are."""
     import cv2
 
     from lcil.perception.learned import CUP_IDS
     from lcil.perception.shape_cues import WALL_SHADE
 
-    pick = np.flatnonzero(rng.random(len(images)) < share)
+    u = rng.random(len(images))
+    fill = (u < solid).astype(np.float64)
+    if faint > 0:  # its own draws only when asked for: without, the crops are the recipe's before it
+        brighten = (u >= solid) & (u < solid + faint)
+        fill[brighten] = rng.uniform(*FAINT_OPENING, size=int(brighten.sum()))
+    pick = np.flatnonzero(fill > 0)
     if not len(pick):
         return images, labels
     images, labels = images.copy(), labels.copy()
@@ -289,8 +307,10 @@ def _solid_cups(images: np.ndarray, labels: np.ndarray, rng, share: float) -> tu
             rim = part & (value >= WALL_SHADE * lit)
             if opening.sum() < SOLID_MIN_OPENING * part.sum() or not rim.any():
                 continue  # an opening too small to tell (a cup seen edge-on): a solid one would look the same
-            images[k][opening] = np.median(images[k][rim], axis=0).astype(np.uint8)
-            labels[k][part] = DISTRACTOR
+            shown = images[k][opening].astype(np.float32)
+            images[k][opening] = np.round(shown + fill[k] * (np.median(images[k][rim], axis=0) - shown)).astype(np.uint8)
+            if fill[k] == 1.0:
+                labels[k][part] = DISTRACTOR
     return images, labels
 
 
@@ -348,7 +368,8 @@ def fit(images: np.ndarray, labels: np.ndarray, recipe: DetectorRecipe, log=prin
                           recipe.focus)
         if rng.random() < 0.5:  # the view mirrored: layouts have no handedness
             img, lab = img[:, :, ::-1], lab[:, :, ::-1]
-        img, lab = _solid_cups(np.ascontiguousarray(img), np.ascontiguousarray(lab), rng, recipe.solid_cups)
+        img, lab = _fill_openings(np.ascontiguousarray(img), np.ascontiguousarray(lab), rng, recipe.solid_cups,
+                                  recipe.faint_openings)
         lab = torch.from_numpy(lab).long()
         hard = lab == DISTRACTOR
         x = _recolour(to_input(img, 1), hard, rng, recipe.recolour)  # already at the input size

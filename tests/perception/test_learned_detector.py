@@ -26,7 +26,7 @@ from lcil.training.detector import (
     _photometric,
     _recolour,
     _shadows,
-    _solid_cups,
+    _fill_openings,
     class_weights,
     fit,
     load_frames,
@@ -98,7 +98,7 @@ def _drawn_cup(opening: bool) -> tuple[np.ndarray, np.ndarray]:
 def test_solid_cups_fill_the_opening_with_the_rim_and_become_distractors():
     open_cup, label = _drawn_cup(opening=True)
     images, labels = np.stack([open_cup, open_cup]), np.stack([label, label])
-    out, out_labels = _solid_cups(images, labels, np.random.default_rng(0), share=1.0)
+    out, out_labels = _fill_openings(images, labels, np.random.default_rng(0), solid=1.0)
     cup = label == 1
     assert (out_labels[:, cup] == DISTRACTOR).all() and (out_labels[:, ~cup] == 0).all()
     assert (out[:, 12, 12] == (220, 30, 30)).all()  # the opening took the rim's colour
@@ -106,10 +106,29 @@ def test_solid_cups_fill_the_opening_with_the_rim_and_become_distractors():
     assert (images[0, 12, 12] == (90, 10, 10)).all() and (labels == label).all()  # inputs untouched
     # A cup showing no opening stays a cup; a share of 0 changes nothing.
     flat, flat_label = _drawn_cup(opening=False)
-    kept, kept_labels = _solid_cups(flat[None], flat_label[None], np.random.default_rng(0), share=1.0)
+    kept, kept_labels = _fill_openings(flat[None], flat_label[None], np.random.default_rng(0), solid=1.0, faint=0.0)
     assert (kept == flat).all() and (kept_labels == flat_label).all()
-    none, none_labels = _solid_cups(images, labels, np.random.default_rng(0), share=0.0)
+    none, none_labels = _fill_openings(images, labels, np.random.default_rng(0), solid=0.0, faint=0.0)
     assert (none == images).all() and (none_labels == labels).all()
+
+
+def test_faint_openings_are_brightened_part_way_and_stay_cups():
+    """A low light lights a cup's inner wall: the opening shows faint, and it is still a cup."""
+    from lcil.training.detector import FAINT_OPENING
+
+    open_cup, label = _drawn_cup(opening=True)
+    images, labels = np.stack([open_cup] * 50), np.stack([label] * 50)
+    out, out_labels = _fill_openings(images, labels, np.random.default_rng(0), solid=0.0, faint=1.0)
+    assert (out_labels == labels).all()  # cups stay cups
+    red = out[:, 12, 12, 0].astype(float)  # the opening's red, 90 before, the rim's 220
+    share = (red - 90) / (220 - 90)
+    assert share.min() >= FAINT_OPENING[0] - 0.01 and share.max() <= FAINT_OPENING[1] + 0.01 and share.std() > 0.05
+    assert (out[:, 12, 2] == 120).all() and (out[:, 12, 6] == (220, 30, 30)).all()  # table and rim untouched
+    # Both shares at once: a solid share of the crops, a faint share of the rest.
+    mixed, mixed_labels = _fill_openings(images, labels, np.random.default_rng(1), solid=0.4, faint=0.4)
+    solid = (mixed_labels == DISTRACTOR).any(axis=(1, 2))
+    faint = ~solid & (mixed[:, 12, 12, 0] != 90)
+    assert 10 <= solid.sum() <= 30 and 10 <= faint.sum() <= 30 and (mixed[solid, 12, 12] == (220, 30, 30)).all()
 
 
 def test_photometric_gain_reaches_the_brightness_range_it_is_given():
