@@ -52,26 +52,28 @@ def cmd_eval(args) -> int:
     return 0
 
 
-def detector_choice(args, shapes: bool | None = None) -> bool | str:
+def detector_choice(args, shapes: bool | None = None, value: str | None = None, flag: str = "--detector") -> bool | str:
     """``--detector``: True for the hue detector, False for the simulator's ground truth
     ("truth": an oracle detector, every other module as usual), else a trained
     detector's folder (checked: one for scenes with the shapes axis's objects, where
-    ``shapes`` or the command's world says so, must have been trained on them)."""
+    ``shapes`` or the command's world says so, must have been trained on them).
+    ``value`` and ``flag``: another option's choice, read the same way."""
     if shapes is None:
         shapes = hasattr(args, "world") and world_config(args).shapes
-    if args.detector == "truth":
+    choice = args.detector if value is None else value
+    if choice == "truth":
         return False
-    if args.detector == "hue":
+    if choice == "hue":
         return True  # it reads the shapes where the world holds them (lcil.perception.shape_cues)
-    require_detector(args.detector, "--detector")
+    require_detector(choice, flag)
     if shapes:
         from lcil.perception.learned import knows_shapes
 
-        if not knows_shapes(args.detector):
-            raise UsageError(f"--detector {args.detector} was trained on cups and bins only: the shapes axis needs "
-                             "the hue detector, one trained with the shapes (lcil train-detector --shapes SHARE) or "
-                             "--detector truth")
-    return args.detector
+        if not knows_shapes(choice):
+            raise UsageError(f"{flag} {choice} was trained on cups and bins only: the shapes axis needs "
+                             f"the hue detector, one trained with the shapes (lcil train-detector --shapes SHARE) or "
+                             f"{flag} truth")
+    return choice
 
 
 def cmd_run(args) -> int:
@@ -256,10 +258,18 @@ def cmd_bench_worlds(args) -> int:
         require_checkpoint(args.policy, "--policy")
     rows = _choose(args.worlds, wt.ROWS, "world row")
     _check_sweep_scenes(args.scenes)
-    detector = detector_choice(args, shapes="shapes" in rows)
+    # The look rows (and the thesis row) read through --detector; the object rows, whose
+    # looks are the thesis world's, through --object-detector.
+    looks = [r for r in rows if not wt.object_row(r)]
+    objects = [r for r in rows if wt.object_row(r)]
+    detectors = {}
+    if looks:
+        detectors.update(dict.fromkeys(looks, detector_choice(args, shapes=False)))
+    if objects:
+        detectors.update(dict.fromkeys(objects, detector_choice(args, shapes="shapes" in objects, value=args.object_detector,
+                                                                flag="--object-detector")))
     from lcil.perception.select import detector_name as name_of
 
-    detector_name = name_of(detector)
     out = Path(args.out)
     for row in rows:
         for r in runners:
@@ -267,12 +277,13 @@ def cmd_bench_worlds(args) -> int:
             path = wt.cell_dir(out, row, r) / "metrics.json"
             if path.exists():
                 m = json.loads(path.read_text())
-                same = m.get("scenes") == args.scenes and m.get("first_seed") == args.seed and m.get("detector", "hue") == detector_name
+                same = (m.get("scenes") == args.scenes and m.get("first_seed") == args.seed
+                        and m.get("detector", "hue") == name_of(detectors[row]))
                 if same and same_controller(m.get("controller"), controller):
                     continue
             metrics = evaluate(wt.cell_dir(out, row, r), scenes=args.scenes, first_seed=args.seed,
                                policy=None if r == "expert" else args.policy, workers=args.workers, videos=0,
-                               progress=not args.quiet, world=wt.world_of(row), detector=detector)
+                               progress=not args.quiet, world=wt.world_of(row), detector=detectors[row])
             print(f"{row} / {r}: {headline(metrics)}", file=sys.stderr)
     text = wt.table(out, runners)
     (out / "table.md").write_text(text)
@@ -294,7 +305,10 @@ def register_bench(bench_sub) -> None:
     bw.add_argument("--seed", type=int, default=0, help="first evaluation scene seed")
     bw.add_argument("--worlds", default=",".join(WORLD_ROWS), help=f"comma-separated, from {', '.join(WORLD_ROWS)}")
     bw.add_argument("--runners", default=",".join(WORLD_RUNNERS), help=f"comma-separated, from {', '.join(WORLD_RUNNERS)}")
-    bw.add_argument("--detector", default="hue", help="as for lcil eval")
+    bw.add_argument("--detector", default="hue", help="as for lcil eval: the thesis row's and the look axes' rows'")
+    bw.add_argument("--object-detector", default="hue",
+                    help="the object axes' rows' (shapes, crowd: the thesis world's looks, which the hue detector reads, "
+                    "shapes included; default hue)")
     bw.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     bw.add_argument("--quiet", action="store_true")
     bw.set_defaults(func=cmd_bench_worlds)

@@ -14,11 +14,17 @@ from pathlib import Path
 
 from lcil.scene.world import LOOK_AXES, OBJECT_AXES, WorldConfig
 
-# Every axis on its own, and the look axes all at once. The shapes row needs a detector
-# that reads the shapes (the hue detector, or one trained with them) and a policy trained
-# on them (README, "More than cups").
+# Every axis on its own, and the look axes all at once. The object rows read through a
+# detector of their own (``lcil bench worlds --object-detector``, the hue detector by
+# default: it reads the shapes); the shapes row wants a policy trained on them (README,
+# "More than cups").
 ROWS: tuple[str, ...] = ("thesis", *LOOK_AXES, "all", *OBJECT_AXES)
 RUNNERS: dict[str, str] = {"lcil": "lcil policy", "expert": "expert oracle"}
+
+
+def object_row(row: str) -> bool:
+    """Whether ``row`` changes what is on the table (shapes, crowd) rather than how it looks."""
+    return row in OBJECT_AXES
 
 
 def world_of(row: str) -> WorldConfig | None:
@@ -50,12 +56,18 @@ def table(root: Path, runners: tuple[str, ...]) -> str:
                 cells.append("-")
                 continue
             o = m["overall"]
-            det = o.get("detection")
-            cells.append(f"**{o['task_completion']:.3f}** / {det:.3f} / {o['pick']:.3f} / {o['place_strict']:.3f}"
-                         if det is not None else f"**{o['task_completion']:.3f}**")
+            if o.get("detection") is None:
+                cells.append(f"**{_figure(o['task_completion'])}**")
+            else:
+                cells.append(f"**{_figure(o['task_completion'])}** / " + " / ".join(_figure(o.get(k)) for k in ("detection", "pick", "place_strict")))
         if any(c != "-" for c in cells):
             lines.append(f"| {row if row == 'thesis' else 'varied, axis ' + row} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _figure(value) -> str:
+    """A rate to three places; "-" where there was nothing to count (no picks made)."""
+    return "-" if value is None or value != value else f"{value:.3f}"
 
 
 def plot(root: Path, runners: tuple[str, ...], path: Path) -> Path:

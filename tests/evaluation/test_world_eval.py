@@ -54,22 +54,44 @@ def test_the_world_sweep_refuses_an_unknown_row_before_any_work(tmp_path):
     assert proc.returncode == 2 and "unknown world row 'fog'" in proc.stderr and not (tmp_path / "w").exists()
 
 
-def test_the_world_sweep_refuses_a_cups_and_bins_detector_for_its_shapes_row(tmp_path):
-    """A detector folder whose network labels the thesis's 13 classes cannot read the shapes
-    row; the sweep says so before any work (without that row it would run)."""
+def _cups_and_bins_detector(folder: Path) -> Path:
+    """An untrained network that labels the thesis's 13 classes, saved as a detector."""
     import torch
 
     from lcil.perception.learned import CONFIG_FILE, THESIS_CLASSES, WEIGHTS_FILE, NetConfig, PixelNet
 
-    det = tmp_path / "det"
-    det.mkdir()
+    folder.mkdir()
     config = NetConfig(width=4, classes=THESIS_CLASSES)
-    torch.save(PixelNet(config).state_dict(), det / WEIGHTS_FILE)
-    (det / CONFIG_FILE).write_text(json.dumps(config.to_dict()))
-    proc = subprocess.run([LCIL, "bench", "worlds", "--runners", "expert", "--worlds", "thesis,shapes", "--detector", str(det),
+    torch.save(PixelNet(config).state_dict(), folder / WEIGHTS_FILE)
+    (folder / CONFIG_FILE).write_text(json.dumps(config.to_dict()))
+    return folder
+
+
+def test_the_world_sweep_refuses_a_cups_and_bins_detector_for_its_shapes_row(tmp_path):
+    """A detector folder whose network labels the thesis's 13 classes cannot read the shapes
+    row; the sweep says so before any work (without that row it would run)."""
+    det = _cups_and_bins_detector(tmp_path / "det")
+    proc = subprocess.run([LCIL, "bench", "worlds", "--runners", "expert", "--worlds", "thesis,shapes", "--object-detector", str(det),
                            "--out", str(tmp_path / "w")], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2 and "trained on cups and bins only" in proc.stderr, proc.stderr[-2000:]
+    assert proc.returncode == 2 and f"--object-detector {det} was trained on cups and bins only" in proc.stderr, proc.stderr[-2000:]
     assert not (tmp_path / "w").exists()
+
+
+def test_the_world_sweep_reads_the_look_rows_and_the_object_rows_through_their_own_detectors(tmp_path):
+    """--detector serves the thesis and look rows, --object-detector (the hue detector by
+    default) the object rows, in one sweep: a cups-and-bins network need not read the
+    shapes row, and each cell's metrics name the detector it ran with."""
+    det = _cups_and_bins_detector(tmp_path / "det")
+    out = tmp_path / "w"
+    proc = subprocess.run([LCIL, "bench", "worlds", "--runners", "expert", "--worlds", "thesis,shapes", "--detector", str(det),
+                           "--scenes", "2", "--workers", "1", "--quiet", "--out", str(out)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    thesis = json.loads((out / "thesis" / "expert" / "metrics.json").read_text())
+    shapes = json.loads((out / "shapes" / "expert" / "metrics.json").read_text())
+    assert thesis["detector"] == str(det) and shapes["detector"] == "hue"
+    assert shapes["overall"]["task_completion"] == 1.0  # the hue detector reads the shapes for the expert
+    table = (out / "table.md").read_text()
+    assert "| thesis |" in table and "| varied, axis shapes |" in table
 
 
 def _expert_eval(out, axis: str, seed: int) -> dict:
