@@ -65,6 +65,11 @@ def table(root: Path, runners: tuple[str, ...]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def plotted_rows(root: Path, runners: tuple[str, ...]) -> list[str]:
+    """The rows with at least one finished cell, in table order."""
+    return [row for row in ROWS if any(_metrics(root, row, r) is not None for r in runners)]
+
+
 def _figure(value) -> str:
     """A rate to three places; "-" where there was nothing to count (no picks made)."""
     return "-" if value is None or value != value else f"{value:.3f}"
@@ -80,14 +85,15 @@ def plot(root: Path, runners: tuple[str, ...], path: Path) -> Path:
 
     from lcil.evaluation.report import save_figure
 
+    rows = plotted_rows(root, runners)  # a row not run is no bar at 0
     fig, ax = plt.subplots(figsize=(7.0, 3.2), dpi=120)
     width = 0.8 / max(len(runners), 1)
     for k, r in enumerate(runners):
-        values = [(_metrics(root, row, r) or {}).get("overall", {}).get("task_completion") for row in ROWS]
-        xs = np.arange(len(ROWS)) + (k - (len(runners) - 1) / 2) * width
+        values = [(_metrics(root, row, r) or {}).get("overall", {}).get("task_completion") for row in rows]
+        xs = np.arange(len(rows)) + (k - (len(runners) - 1) / 2) * width
         ax.bar(xs, [v if v is not None else 0.0 for v in values], width, label=RUNNERS[r])
     ax.axhline(0.95, color="grey", lw=0.8, ls="--")
-    ax.set_xticks(range(len(ROWS)), ROWS)
+    ax.set_xticks(range(len(rows)), rows)
     ax.set_ylim(0, 1.02)
     ax.set_ylabel("task completion (strict)")
     ax.legend(fontsize=8, loc="lower left")

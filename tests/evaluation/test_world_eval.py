@@ -39,6 +39,9 @@ def test_the_world_sweep_runs_each_row_and_writes_one_table_and_plot(tmp_path):
     table = (out / "table.md").read_text()
     assert "| thesis |" in table and "| varied, axis camera |" in table and "| varied, axis lighting |" not in table
     assert (out / "completion_by_world.png").stat().st_size > 1000
+    from lcil.evaluation.world_table import plotted_rows
+
+    assert plotted_rows(out, ("expert",)) == ["thesis", "camera"]  # the plot's bars: rows not run have none
     # a finished cell is kept: the second run evaluates nothing
     again = subprocess.run(
         [LCIL, "bench", "worlds", "--runners", "expert", "--worlds", "thesis,camera", "--scenes", "2", "--seed", "7",
