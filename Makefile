@@ -73,8 +73,10 @@ $(DETECTOR)/detector.pt: | $(ENV)
 	$(BIN)/lcil train-detector --out $(DETECTOR)
 
 # The thesis world and each axis of the varied world, lcil and the expert oracle, 600
-# scenes a cell, both through the learned detector (trained first if missing);
-# finished cells are kept. The table and plot go to outputs/eval/worlds.
+# scenes a cell; the thesis and look rows through the learned detector (trained first
+# if missing), the object rows through the hue detector; finished cells are kept. The
+# table and plot go to outputs/eval/worlds. The shapes row wants a policy trained on the
+# shapes (CHECKPOINT=..., README "More than cups"); ARGS="--worlds ..." picks rows.
 bench-worlds: $(ENV) $(DETECTOR)/detector.pt
 	$(BIN)/lcil bench worlds --out outputs/eval/worlds --policy $(CHECKPOINT) --detector $(DETECTOR) $(ARGS)
 
