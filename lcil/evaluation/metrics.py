@@ -16,6 +16,9 @@ import numpy as np
 # (The policy's own selection threshold, 0.5, decides which slots it may act on:
 # a different question.)
 ATTENTION_THRESHOLD = 0.95
+# A bin's next free slot read further than half the small bin's slot pitch from the true
+# one sends the place that follows to another slot (onto a cup, or past the wall).
+SLOT_MISREAD_M = 0.0375
 
 KINDS = ("sorting", "kitting")
 METRIC_KEYS = (
@@ -81,6 +84,9 @@ def _group(outcomes) -> dict:
         c["pick_start_objects"] += later.objects
         c["pick_start_detected"] += later.detected
         c["pick_start_false_positives"] += later.false_positives
+        slot_errors = [e for look in getattr(o, "pick_start_slot_errors", []) for e in look]
+        c["pick_start_bin_slots"] += len(slot_errors)
+        c["pick_start_slot_misreads"] += sum(e > SLOT_MISREAD_M for e in slot_errors)
         c["required_subtasks"] += o.expected_subtasks
         c["completed"] += bool(o.completed)
         c["completed_lenient"] += bool(o.completed_lenient)
@@ -126,6 +132,9 @@ def _group(outcomes) -> dict:
         "subtask_generation": _ratio(c["generation_ok"], c["commands"]),
         "detection": _ratio(c["objects_detected"], c["objects"]),
         "detection_pick_start": _ratio(c["pick_start_detected"], c["pick_start_objects"]),
+        # Each found bin's next free slot at pick starts after the first (cups already put
+        # away), within SLOT_MISREAD_M of the true one.
+        "slot_reading_pick_start": _ratio(c["pick_start_bin_slots"] - c["pick_start_slot_misreads"], c["pick_start_bin_slots"]),
         "attention": _ratio(c["attention_ok"], c["attention_measured"]),
         "pick": _ratio(c["pick_ok"], c["pick_attempted"]),
         "place": _ratio(c["place_ok"], c["place_attempted"]),
@@ -178,6 +187,9 @@ def blame(outcome) -> str:
     picks = sum(s.action == "pick" for s in outcome.subtasks[: (len(outcome.subtasks) if failed is None else failed + 1)])
     if not all(outcome.pick_starts_clean[: max(picks - 1, 0)]):
         return "detection (pick start)"
+    slots = getattr(outcome, "pick_start_slot_errors", [])[: max(picks - 1, 0)]
+    if any(e > SLOT_MISREAD_M for look in slots for e in look):
+        return "detection (a bin's free slot at a pick start)"
     failed = None if failed is None else outcome.subtasks[failed]
     if failed is not None and failed.attention_correct is False:
         return "attention"

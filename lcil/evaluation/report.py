@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from lcil.scene.objects import COLOR_NAMES
-from lcil.evaluation.metrics import ATTENTION_THRESHOLD, THESIS
+from lcil.evaluation.metrics import ATTENTION_THRESHOLD, SLOT_MISREAD_M, THESIS
 
 ROWS = [
     ("Sub-task generation", "subtask_generation"),
@@ -114,7 +114,9 @@ def write_report(metrics: dict, failures: list[dict], out: Path) -> Path:
         f"Detection: {counts.get('objects_detected', 0)}/{counts.get('objects', 0)} objects on first frames, "
         f"{counts.get('false_positives', 0)} false positives; at pick starts (arm home, cups already placed) "
         f"{counts.get('pick_start_detected', 0)}/{counts.get('pick_start_objects', 0)} objects, "
-        f"{counts.get('pick_start_false_positives', 0)} false positives. Attention on "
+        f"{counts.get('pick_start_false_positives', 0)} false positives, bins' next free slots read within "
+        f"{SLOT_MISREAD_M * 1000:.1f} mm {counts.get('pick_start_bin_slots', 0) - counts.get('pick_start_slot_misreads', 0)}"
+        f"/{counts.get('pick_start_bin_slots', 0)}. Attention on "
         f"{counts.get('attention_measured', 0)} sub-tasks: pick {_cell(metrics['overall']['attention_pick'])}, "
         f"place {_cell(metrics['overall']['attention_place'])} (threshold {ATTENTION_THRESHOLD}, exact set of fitting objects).",
         "",

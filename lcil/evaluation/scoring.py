@@ -21,7 +21,7 @@ from lcil.control.world import SimWorld
 from lcil.evaluation.metrics import ATTENTION_THRESHOLD
 from lcil.language.natural import NaturalCommand
 from lcil.perception.select import scene_detector
-from lcil.perception.scoring import DetectionScore
+from lcil.perception.scoring import DetectionScore, slot_errors
 from lcil.scene.commands import Command, expand
 from lcil.scene.object_table import slot_mask
 from lcil.scene.objects import SceneSpec
@@ -87,6 +87,9 @@ class CommandOutcome:
     failure: str | None = None  # the module that failed first, and why
     construction: str | None = None  # a natural command's construction (lcil.language.natural)
     pick_starts_clean: list[bool] = field(default_factory=list)  # detection at each pick start after the first
+    # At each pick start after the first, metres from every true bin's next free slot to
+    # the detector's (bins it found): the slot the place that follows goes to.
+    pick_start_slot_errors: list[list[float]] = field(default_factory=list)
     perturbation: str | None = None  # lcil.sim.perturb kind applied, if any
     perturbations: list[dict] = field(default_factory=list)  # its events: step, sub-task, object, size
     perturbation_checks: list[dict] = field(default_factory=list)  # what it requires of the end state
@@ -261,6 +264,7 @@ class Scorer:
         clean = score.add([(int(r[0]), tuple(r[1:5])) for r in truth if r[0]], [(d.class_id, d.bbox) for d in detections])
         if self._looks > 0:
             self.outcome.pick_starts_clean.append(clean)
+            self.outcome.pick_start_slot_errors.append(slot_errors(truth, detections, self.sim.table_calibration()))
         self._looks += 1
 
     # -- the FSM's hooks -------------------------------------------------------------------

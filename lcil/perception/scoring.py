@@ -39,6 +39,27 @@ def match_detection(detection, truth: np.ndarray, truth_objects: list[int], min_
     return best
 
 
+def slot_errors(truth: np.ndarray, detections, camera, min_iou: float = MATCH_IOU) -> list[float]:
+    """Metres on the table, for each true bin of the object table ``truth`` a detection
+    of its class overlaps (IoU >= ``min_iou``; the best one), from the true next free
+    slot to the detector's. ``camera``: the table frame's calibration (normalised
+    points become pixels of its image, then table-plane points)."""
+    errors = []
+    for row in np.asarray(truth).reshape(-1, SLOT_FEATURES):
+        decoded = decode_class(row[0]) if row[0] > 0 else None
+        if decoded is None or decoded[0] != "bin":
+            continue
+        same = [d for d in detections if d.class_id == int(round(row[0]))]
+        overlaps = [iou(tuple(row[1:5]), d.bbox) for d in same]
+        if not same or max(overlaps) < min_iou:
+            continue
+        found = same[int(np.argmax(overlaps))].point
+        size = np.array([camera.width, camera.height], float)
+        ends = camera.to_table(np.array([row[5:7], found], float) * size)
+        errors.append(float(np.hypot(*(ends[0, :2] - ends[1, :2]))))
+    return errors
+
+
 @dataclass
 class DetectionScore:
     objects: int = 0

@@ -66,6 +66,24 @@ def test_blame_puts_a_detection_slip_after_a_bad_place_on_the_place():
     assert m["detection_pick_start"] == pytest.approx(2 / 3) and m["counts"]["pick_start_false_positives"] == 0
 
 
+def test_blame_names_a_misread_free_slot_before_the_failed_place():
+    # Two pairs; at the second pick start the detector read the bin's next free slot one
+    # slot over (where the first cup stands), and the second place failed: the detector's.
+    o = _outcome("sorting", ok_pick=(True, True), ok_place=(True, True), strict=(True, False))
+    o.subtasks[3].reason = "place: the cup is not standing in the bin at the end (at [0.5, 0.1])"
+    o.failure = "control: " + o.subtasks[3].reason
+    o.pick_starts_clean = [True]
+    o.pick_start_slot_errors = [[0.002, 0.075]]  # two bins, one misread
+    assert blame(o) == "detection (a bin's free slot at a pick start)"
+    m = summarize([o])["overall"]
+    assert m["slot_reading_pick_start"] == 0.5
+    assert (m["counts"]["pick_start_bin_slots"], m["counts"]["pick_start_slot_misreads"]) == (2, 1)
+    # Read within half a slot pitch, the failed place is the place's own.
+    o.pick_start_slot_errors = [[0.002, 0.030]]
+    assert blame(o) == "control: place (cup not in the bin at the end)"
+    assert summarize([o])["overall"]["slot_reading_pick_start"] == 1.0
+
+
 def test_failure_modules_name_a_short_command_and_an_added_cup():
     short = "control: 4 of the 6 sub-tasks the command requires were carried out"
     assert failure_module(short) == "control: command left short (sub-tasks missing)"

@@ -225,3 +225,8 @@ def test_each_lost_place_says_when_its_cup_stopped_standing():
     expert = score_command(SCENE, TWO_CUPS, "expert")
     assert expert.completed and all(s.fell is None for s in expert.subtasks)
     assert summarize([expert])["overall"]["place_falls"] == {}
+    # The second pick starts with the red cup in the bin: the detector read the bin's
+    # next free slot as the expert then used it.
+    ((error,),) = expert.pick_start_slot_errors
+    assert error < 0.003
+    assert summarize([expert])["overall"]["slot_reading_pick_start"] == 1.0

@@ -75,6 +75,35 @@ def test_a_bin_with_a_cup_inside_is_still_a_bin(cup_color):
         sim.close()
 
 
+def test_slot_errors_measure_a_misread_slot_in_metres():
+    """The scorer's slot reading: the detector's next free slot against the true one, on
+    the table; a detection that sends the next cup onto the placed one is a slot pitch
+    off, a cup is no bin, and a bin the detector did not find is not scored."""
+    import dataclasses
+
+    from lcil.evaluation.metrics import SLOT_MISREAD_M
+    from lcil.perception.scoring import slot_errors
+
+    scene = SceneSpec((ObjectSpec("cup", "red", 0.40, 0.20), ObjectSpec("cup", "green", 0.40, -0.25), ObjectSpec("bin", "blue", 0.55, -0.05)))
+    sim = _put_away(scene, 0, 2)
+    try:
+        truth, _ = sim.object_table()
+        found = DETECTOR.object_table(sim.render())[1]
+        camera = sim.table_calibration()
+        (error,) = slot_errors(truth, found, camera)
+        assert error < 0.003
+        # Read as if the red cup were not there: the filled slot, where the cup stands.
+        cup = sim.object_state(0).position
+        filled = camera.project(np.array([[cup[0], cup[1], 0.0]]))[0] / [camera.width, camera.height]
+        misread = [dataclasses.replace(d, point=tuple(filled)) if d.type == "bin" else d for d in found]
+        (error,) = slot_errors(truth, misread, camera)
+        assert SLOT_MISREAD_M < error < 0.11  # one slot over (0.075 m) or across (0.106 m)
+        assert slot_errors(truth, [d for d in found if d.type != "bin"], camera) == []
+        assert slot_errors(truth[:1], found, camera) == []  # the table's first slot: a cup
+    finally:
+        sim.close()
+
+
 def test_pick_starts_mid_command_are_not_confused():
     """At the start of each pick the arm is back home; cups already placed sit in bins."""
     from lcil.demos.rollout import DemoSettings, record_command
