@@ -3,19 +3,26 @@
 The world looks at the table at the start of every pick (the thesis's choice: the
 arm is home then and hides nothing) and gives the controller that object table
 for the whole sub-task; the place that follows uses the same view.
+
+It also remembers where the run let go of each cup it placed (the arm's own
+kinematics), so a bin whose next free slot the detector reads where this run has
+already put a cup (a cup the camera misses in a dim bin, or one in the bin's own
+colour) is sent on to its next free slot, not onto that cup.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import numpy as np
 
+from lcil.control.sequencer import RELEASED_OPENING
 from lcil.language.parser import SceneObject
-from lcil.perception.detector import ColorDetector, Detection
+from lcil.perception.detector import ColorDetector, Detection, table_of
 from lcil.perception.scoring import match_detection
 from lcil.scene.object_table import SLOT_FEATURES, SLOTS
-from lcil.scene.objects import decode_class
+from lcil.scene.objects import BIN_SLOT_OFFSET, decode_class
 from lcil.sim.table_top import TableTop
 
 # Called on every look with (true table, scene object per true slot, detections in slot order).
@@ -29,6 +36,9 @@ TRACK_RADIUS = 0.13
 TRACK_MIN_SHIFT = 0.03
 TRACK_SIZE = 0.1
 RETREAT_STEPS = 10  # 1 s back home before a retry
+# A slot read as free this close (table plane, metres) to where the run let go of a cup
+# holds that cup: half the small bin's slot pitch (a release lands ~1 cm from its slot).
+FILLED_RADIUS = BIN_SLOT_OFFSET
 
 def box_centre(row: np.ndarray) -> np.ndarray:
     """The centre of an object table row's box, in normalised image coordinates."""
@@ -73,6 +83,10 @@ class SimWorld:
         self.slot_objects: list[int | None] = []  # the scene object each filled slot shows (None: spurious)
         self.slot_sizes: list[str | None] | None = None  # the size class the detector measured per filled slot
         self._stepped_since_look = True
+        self.filled: list[np.ndarray] = []  # table-plane xy where each place let go of its cup
+        self.slot_corrections = 0  # bins sent past a slot the detector read free and the run had filled
+        self._action: str | None = None  # the current sub-task's action
+        self._let_go = False  # the current place has opened the hand
 
     def look(self, report: bool = True) -> None:
         """Detect objects in the current frame, once per frame: a second look at the same
@@ -91,8 +105,29 @@ class SimWorld:
         truth, truth_objects = self.sim.object_table()
         if self.detector is None:
             return truth, list(truth_objects), truth, truth_objects, None
-        table, detections = self.detector.object_table(self.sim.render())
+        found = [self._past_filled(d) for d in self.detector.table_detections(self.sim.render())[:SLOTS]]
+        table, order = table_of(found)
+        detections = [found[i] for i in order]
         return table, [match_detection(d, truth, truth_objects) for d in detections], truth, truth_objects, detections
+
+    def _past_filled(self, d: Detection) -> Detection:
+        """A bin ``d`` whose next free slot is where this run let go of a cup: its next free
+        slot that is not (the detector's reading where none is left)."""
+        if d.type != "bin" or not self.filled or not d.free_slots:
+            return d
+        camera = self.sim.table_calibration()
+        filled = np.array(self.filled)
+
+        def holds_a_cup(point) -> bool:
+            return bool(np.min(np.hypot(*(filled - xy_from_pixels(*point, camera)).T)) < FILLED_RADIUS)
+
+        if not holds_a_cup(d.point):
+            return d
+        left = [p for p in d.free_slots if not holds_a_cup(p)]
+        if not left:
+            return d
+        self.slot_corrections += 1
+        return dataclasses.replace(d, point=left[0], free_slots=tuple(left))
 
     def track(self, kinds: tuple[int, ...] | None = None) -> list[int]:
         """Closed-loop perception within a sub-task: look again and move each known object
@@ -145,6 +180,8 @@ class SimWorld:
         return self._detect()[0]
 
     def observe(self, subtask, first: bool) -> dict:
+        if first:
+            self._action, self._let_go = subtask.action, False
         if first and self.perturber is not None:
             self.perturber.start(subtask, self.sim)
         if first and subtask.action == "pick":
@@ -159,6 +196,9 @@ class SimWorld:
         if self.perturber is not None:
             self.perturber.after_step(self.sim)
         self._stepped_since_look = True
+        if self._action == "place" and not self._let_go and self.gripper_opening() >= RELEASED_OPENING:
+            self._let_go = True
+            self.filled.append(np.asarray(self.sim.tcp_position()[:2], float))
         if self.record:
             self.frames.append(self.sim.render())
             self.frame_labels.append(self.current_text)

@@ -12,13 +12,15 @@ from collections import Counter
 
 import numpy as np
 
+from lcil.scene.objects import BIN_SLOT_OFFSET
+
 # Thesis 4.1.3: an object counts as attended when its sigmoid score reaches 0.95.
 # (The policy's own selection threshold, 0.5, decides which slots it may act on:
 # a different question.)
 ATTENTION_THRESHOLD = 0.95
 # A bin's next free slot read further than half the small bin's slot pitch from the true
 # one sends the place that follows to another slot (onto a cup, or past the wall).
-SLOT_MISREAD_M = 0.0375
+SLOT_MISREAD_M = BIN_SLOT_OFFSET
 
 KINDS = ("sorting", "kitting")
 METRIC_KEYS = (
@@ -87,6 +89,7 @@ def _group(outcomes) -> dict:
         slot_errors = [e for look in getattr(o, "pick_start_slot_errors", []) for e in look]
         c["pick_start_bin_slots"] += len(slot_errors)
         c["pick_start_slot_misreads"] += sum(e > SLOT_MISREAD_M for e in slot_errors)
+        c["slot_corrections"] += getattr(o, "slot_corrections", 0)
         c["required_subtasks"] += o.expected_subtasks
         c["completed"] += bool(o.completed)
         c["completed_lenient"] += bool(o.completed_lenient)

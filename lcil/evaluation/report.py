@@ -116,7 +116,8 @@ def write_report(metrics: dict, failures: list[dict], out: Path) -> Path:
         f"{counts.get('pick_start_detected', 0)}/{counts.get('pick_start_objects', 0)} objects, "
         f"{counts.get('pick_start_false_positives', 0)} false positives, bins' next free slots read within "
         f"{SLOT_MISREAD_M * 1000:.1f} mm {counts.get('pick_start_bin_slots', 0) - counts.get('pick_start_slot_misreads', 0)}"
-        f"/{counts.get('pick_start_bin_slots', 0)}. Attention on "
+        f"/{counts.get('pick_start_bin_slots', 0)} (the runner sent {counts.get('slot_corrections', 0)} bins past a slot "
+        "it had filled that the detector read as free). Attention on "
         f"{counts.get('attention_measured', 0)} sub-tasks: pick {_cell(metrics['overall']['attention_pick'])}, "
         f"place {_cell(metrics['overall']['attention_place'])} (threshold {ATTENTION_THRESHOLD}, exact set of fitting objects).",
         "",

@@ -90,6 +90,9 @@ class CommandOutcome:
     # At each pick start after the first, metres from every true bin's next free slot to
     # the detector's (bins it found): the slot the place that follows goes to.
     pick_start_slot_errors: list[list[float]] = field(default_factory=list)
+    # Bins the runner sent past a slot the detector read as free where it had let go of a
+    # cup (lcil.control.world.SimWorld), over every look
+    slot_corrections: int = 0
     perturbation: str | None = None  # lcil.sim.perturb kind applied, if any
     perturbations: list[dict] = field(default_factory=list)  # its events: step, sub-task, object, size
     perturbation_checks: list[dict] = field(default_factory=list)  # what it requires of the end state
@@ -193,6 +196,7 @@ def score_command(
         scorer.controller = ctrl
         run = run_command(text, world, ctrl, max_steps=max_steps, watcher=scorer, recovery=recovery, on_move=on_move)
         outcome.frames, outcome.frame_labels = world.frames, world.frame_labels
+        outcome.slot_corrections = world.slot_corrections
         if perturber is not None:
             perturber.finish()
             outcome.perturbations = [e.to_dict() for e in perturber.events]

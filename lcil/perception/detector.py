@@ -28,7 +28,7 @@ from lcil.perception.footprint import size_class, top_face
 from lcil.perception.shape_cues import read_graspable, resolution_problem
 from lcil.scene.objects import BIN_OUTER_HALF, BIN_WALL_HEIGHT, COLOR_NAMES, CUP_HEIGHT, CUP_RADIUS, DEFAULT_SIZE, SHAPES, Coloured, grasp_turns
 from lcil.scene.robot import grasp_turn
-from lcil.scene.table_frame import move_object, same_camera
+from lcil.scene.table_frame import move_object, move_points, same_camera
 
 # OpenCV hue (0-180) bands around the palette's rendered hues (measured: red 0,
 # orange 18, yellow 30, green 66, blue 113, purple 139); boundaries half-way.
@@ -60,6 +60,10 @@ class Detection(Coloured):
     size: str | None = None
     yaw: float | None = None
     xy: tuple[float, float] | None = None
+    # A bin's free slots as read, in [0, 1], nearest the robot's base first (``point`` is
+    # the first, or the bin's centre when none is free): the next one to go to where the
+    # runner knows it filled the first (:meth:`lcil.control.world.SimWorld.look`).
+    free_slots: tuple[tuple[float, float], ...] = ()
 
 
 def pixels_per_metre(calibration, at_height: float = 0.0) -> float:
@@ -128,7 +132,8 @@ def in_frame(d: Detection, source, target) -> Detection:
     """Detection ``d`` of ``source``'s image as ``target`` would see it
     (:func:`lcil.scene.table_frame.move_object`)."""
     bbox, point = move_object(d.bbox, d.point, d.type, source, target)
-    return Detection(d.type, d.color, bbox, d.pixels, point, d.size, d.yaw, d.xy)  # size, yaw, xy: the table's own
+    slots = tuple(tuple(float(v) for v in q) for q in move_points(d.free_slots, 0.0, source, target)) if d.free_slots else ()
+    return Detection(d.type, d.color, bbox, d.pixels, point, d.size, d.yaw, d.xy, slots)  # size, yaw, xy: the table's own
 
 
 class ColorDetector(CalibratedDetector):
@@ -209,8 +214,8 @@ class ColorDetector(CalibratedDetector):
         free = [cup for cup, centre in cups if not any(cv2.pointPolygonTest(hull, centre, False) >= 0 for _, hull in bins)]
         found_bins = []
         for b, hull in bins:
-            point = self._next_free_slot(hull, labels, hsv, self.colors.index(b.color), camera, b.size or DEFAULT_SIZE["bin"])
-            found_bins.append(Detection(b.type, b.color, b.bbox, b.pixels, point, b.size))
+            point, slots = self._next_free_slot(hull, labels, hsv, self.colors.index(b.color), camera, b.size or DEFAULT_SIZE["bin"])
+            found_bins.append(Detection(b.type, b.color, b.bbox, b.pixels, point, b.size, free_slots=slots))
         return found_bins + free
 
     def _bin_size(self, points: np.ndarray, camera) -> str | None:
@@ -235,8 +240,9 @@ class ColorDetector(CalibratedDetector):
                          face.yaw if turns else None, face.centre if turns else None)
 
     @staticmethod
-    def _next_free_slot(hull, labels, hsv, color_index, camera, size: str = DEFAULT_SIZE["bin"]) -> tuple[float, float]:
-        """The free slot nearest the robot's base, as the expert chooses it.
+    def _next_free_slot(hull, labels, hsv, color_index, camera, size: str = DEFAULT_SIZE["bin"]):
+        """The free slot nearest the robot's base, as the expert chooses it, and every
+        free slot in that order (:func:`nearest_free`).
 
         The bin's four slot centres lie at table level around its floor's centre
         (:func:`bin_floor`). Around an empty slot's centre the floor is one flat shade
@@ -285,13 +291,15 @@ def disc(array: np.ndarray, p: np.ndarray, radius: int) -> np.ndarray:
     return array[max(r - radius, 0) : min(r + radius + 1, h), max(c - radius, 0) : min(c + radius + 1, w)]
 
 
-def nearest_free(floor: np.ndarray, slots: list[np.ndarray], free: list[bool], camera) -> tuple[float, float]:
+def nearest_free(floor: np.ndarray, slots: list[np.ndarray], free: list[bool], camera):
     """The free slot nearest the robot's base, as the expert chooses it (the bin's centre
-    when none is free), in normalised image coordinates."""
+    when none is free), and every free slot nearest first, in normalised image
+    coordinates."""
     base = camera.project(np.zeros((1, 3)))[0]  # the robot's base, below the image
-    candidates = [(float(np.linalg.norm(p - base)), tuple(p)) for p, ok in zip(slots, free) if ok]
-    chosen = min(candidates)[1] if candidates else tuple(floor)
-    return chosen[0] / camera.width, chosen[1] / camera.height
+    ordered = [tuple(p) for _, p in sorted((float(np.linalg.norm(p - base)), tuple(p)) for p, ok in zip(slots, free) if ok)]
+    scale = np.array([camera.width, camera.height], float)
+    normalised = tuple(tuple(float(v) for v in np.asarray(p) / scale) for p in ordered)
+    return (normalised[0] if normalised else tuple(float(v) for v in np.asarray(floor) / scale)), normalised
 
 
 def bin_floor(hull: np.ndarray, camera) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:

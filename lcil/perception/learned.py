@@ -238,8 +238,10 @@ class LearnedDetector(CalibratedDetector):
         # A network that knows only the thesis's classes was trained where every bin is the
         # small one: its slots stay there, whatever a bin measures.
         sized = self.shapes and self.config.classes == CLASSES
-        found = [Detection(b.type, b.color, b.bbox, b.pixels, self._next_free_slot(hull, labels, camera, b.size if sized else None),
-                           b.size) for b, hull in bins]
+        found = []
+        for b, hull in bins:
+            point, slots = self._next_free_slot(hull, labels, camera, b.size if sized else None)
+            found.append(Detection(b.type, b.color, b.bbox, b.pixels, point, b.size, free_slots=slots))
         return found + free
 
     @staticmethod
@@ -253,10 +255,11 @@ class LearnedDetector(CalibratedDetector):
         return size_class(obj_type, face), (face.yaw if turns else None), (face.centre if turns else None)
 
     @staticmethod
-    def _next_free_slot(hull, labels, camera, size: str | None) -> tuple[float, float]:
+    def _next_free_slot(hull, labels, camera, size: str | None):
         """The free slot nearest the robot's base (as far out as a bin of the measured
-        ``size`` has them): a slot is taken where a graspable of any colour stands, its
-        labels covering :data:`SLOT_TAKEN` of the disc around the slot's centre."""
+        ``size`` has them), and every free slot in that order: a slot is taken where a
+        graspable of any colour stands, its labels covering :data:`SLOT_TAKEN` of the
+        disc around the slot's centre."""
         floor, slots, radius = slot_centres(hull, camera, size or DEFAULT_SIZE["bin"])
         free = []
         for p in slots:
