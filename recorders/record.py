@@ -53,6 +53,9 @@ class RecordRequest:
     # "subtask" (one LeRobot episode per sub-task) or "command" (per whole command);
     # None: the existing dataset's form, else "subtask".
     episode_form: str | None = None
+    # ``episodes`` counts what the dataset lacks (``lcil train``'s top-up): episodes
+    # recovered from an interrupted run's logs count toward it, and none may be left to record.
+    count_recovered: bool = False
 
     @property
     def log_format(self) -> LogFormat:
@@ -151,15 +154,18 @@ def record(request: RecordRequest) -> RunSummary:
         summary.form = request.episode_form
         used = logged_seeds(layout)
         start = request.seed if request.seed is not None else (max(used) + 1 if used else 0)
-        plans = plan_scenes(start, request.episodes, settings, request.episode_form)
+        wanted = request.episodes - recovered if request.count_recovered else request.episodes
+        plans = plan_scenes(start, wanted, settings, request.episode_form) if wanted > 0 else []
         clash = sorted(used & {p.seed for p in plans})
         if clash:
             raise RecordError(
                 f"scene seeds {clash[0]}..{clash[-1]} are already recorded in {layout.root}; "
                 f"omit --seed to continue after seed {max(used)}, or choose --seed {max(used) + 1} or above"
             )
-        summary.first_seed = plans[0].seed
-        shards = _record_rounds(layout, request, plans, summary)
+        if not plans and not recovered_shards:
+            return summary
+        summary.first_seed = plans[0].seed if plans else None
+        shards = _record_rounds(layout, request, plans, summary) if plans else []
         from recorders.merge import merge_and_swap
 
         runs = layout.runs()

@@ -29,8 +29,9 @@ def cmd_train(args) -> int:
 
         print(f"lcil train: {dataset} has {have} episodes; recording {recipe.episodes - have} more", file=sys.stderr)
         settings = DemoSettings(scene=SceneConfig(prefill=RECORD_PREFILL))  # lcil record's defaults
+        # An interrupted top-up's logs are recovered first and count toward what is missing.
         record(RecordRequest(out=dataset, episodes=recipe.episodes - have, workers=os.cpu_count() or 1,
-                             argv="lcil train (top-up)", settings=settings))
+                             argv="lcil train (top-up)", settings=settings, count_recovered=True))
     checkpoint = train(recipe, dataset, output, device=args.device)
     print(f"trained checkpoint: {checkpoint}")
     return 0

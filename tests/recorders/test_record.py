@@ -421,6 +421,39 @@ def test_kill_9_loses_only_commands_in_flight_and_the_rerun_recovers_them(tmp_pa
     assert load(out, "lcil/pp").num_episodes == len(seeds)
 
 
+def test_a_top_up_counts_the_episodes_it_recovers(tmp_path):
+    """``lcil train``'s top-up (``count_recovered``): logs an interrupted run committed are
+    recovered and count toward the episodes asked for; only the rest is recorded."""
+    import shutil
+
+    from lcil.demos.rollout import DemoSettings
+    from lcil.sim.table_top import CameraConfig
+
+    settings = DemoSettings(camera=CameraConfig(height=64, width=80))
+    first = tmp_path / "lcil" / "first"
+    record(RecordRequest(out=first, episodes=4, seed=0, workers=1, settings=settings, progress=False))
+    logs = _logs(first)
+    logged = sum(len(read_log(p)[0].successful()) for p in logs)
+
+    # An interrupted run's logs beside a dataset that does not exist yet.
+    out = tmp_path / "lcil" / "pp"
+    out.with_name(out.name + ".mcap").mkdir(parents=True)
+    for p in logs:
+        shutil.copy(p, out.with_name(out.name + ".mcap") / p.name)
+    summary = record(RecordRequest(out=out, episodes=logged, workers=1, settings=settings, progress=False, count_recovered=True))
+    assert (summary.recovered, summary.episodes) == (logged, 0)
+    assert load(out, "lcil/pp").num_episodes == logged
+
+    # Without it, ``episodes`` means that many more, recovered or not.
+    again = tmp_path / "lcil" / "again"
+    again.with_name(again.name + ".mcap").mkdir(parents=True)
+    for p in logs:
+        shutil.copy(p, again.with_name(again.name + ".mcap") / p.name)
+    summary = record(RecordRequest(out=again, episodes=1, workers=1, settings=settings, progress=False))
+    assert (summary.recovered, summary.episodes) == (logged, 1)
+    assert load(again, "lcil/again").num_episodes == logged + 1
+
+
 def test_a_killed_worker_is_salvaged_and_its_scenes_redone(tmp_path):
     import psutil
 
