@@ -165,7 +165,7 @@ def record(request: RecordRequest) -> RunSummary:
         if not plans and not recovered_shards:
             return summary
         summary.first_seed = plans[0].seed if plans else None
-        shards = _record_rounds(layout, request, plans, summary) if plans else []
+        shards = _record_rounds(layout, request, plans, summary, wanted) if plans else []
         from recorders.merge import merge_and_swap
 
         runs = layout.runs()
@@ -232,11 +232,12 @@ def _recover_logs(layout: DatasetLayout, request: RecordRequest) -> tuple[list[P
     return [shard], episodes
 
 
-def _record_rounds(layout, request, plans, summary) -> list[Path]:
-    """Record the plan; re-plan scenes lost to dead workers and top up failed sub-tasks."""
+def _record_rounds(layout, request, plans, summary, wanted: int) -> list[Path]:
+    """Record the plan (``wanted`` episodes); re-plan scenes lost to dead workers and top
+    up failed sub-tasks."""
     from tqdm import tqdm
 
-    bar = tqdm(total=request.episodes, unit="ep", desc="recording", disable=not request.progress, file=sys.stderr)
+    bar = tqdm(total=wanted, unit="ep", desc="recording", disable=not request.progress, file=sys.stderr)
     shards: list[tuple[int, Path]] = []
     pending, got, round_no = plans, 0, 0
     next_seed = plans[-1].seed + 1
@@ -244,7 +245,7 @@ def _record_rounds(layout, request, plans, summary) -> list[Path]:
         round_no += 1
         if round_no > MAX_ROUNDS:
             raise RecordError(
-                f"only {got} of {request.episodes} episodes after {MAX_ROUNDS} rounds; "
+                f"only {got} of {wanted} episodes after {MAX_ROUNDS} rounds; "
                 f"failures: {dict(summary.failures)}"
             )
         blocks = partition(pending, request.workers)
@@ -271,7 +272,7 @@ def _record_rounds(layout, request, plans, summary) -> list[Path]:
                     summary.scenes[p.seed] = scene_result(record, request.episode_form)
             retry += todo
         got = summary.episodes
-        missing = request.episodes - got - sum(p.planned for p in retry)
+        missing = wanted - got - sum(p.planned for p in retry)
         extra = plan_scenes(next_seed, missing, request.settings, request.episode_form) if missing > 0 else []
         if extra:
             next_seed = extra[-1].seed + 1

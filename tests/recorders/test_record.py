@@ -444,6 +444,16 @@ def test_a_top_up_counts_the_episodes_it_recovers(tmp_path):
     assert (summary.recovered, summary.episodes) == (logged, 0)
     assert load(out, "lcil/pp").num_episodes == logged
 
+    # Asked for two more than the logs hold: exactly two are recorded, after the logs.
+    more = tmp_path / "lcil" / "more"
+    more.with_name(more.name + ".mcap").mkdir(parents=True)
+    for p in logs:
+        shutil.copy(p, more.with_name(more.name + ".mcap") / p.name)
+    summary = record(RecordRequest(out=more, episodes=logged + 2, workers=1, settings=settings, progress=False, count_recovered=True))
+    assert (summary.recovered, summary.episodes) == (logged, 2)
+    seeds = dataset_seeds(more)
+    assert len(seeds) == logged + 2 and seeds == sorted(seeds)
+
     # Without it, ``episodes`` means that many more, recovered or not.
     again = tmp_path / "lcil" / "again"
     again.with_name(again.name + ".mcap").mkdir(parents=True)
