@@ -14,12 +14,13 @@ import numpy as np
 import pytest
 
 import lcil.control.world as world_module
+from lcil.control.controllers import ExpertController
 from lcil.control.runner import run_command
 from lcil.control.world import SimWorld, xy_from_pixels
 from lcil.perception.detector import ColorDetector, Detection, nearest_free, slot_centres
 from lcil.scene.objects import DEFAULT_SIZE, ObjectSpec, SceneSpec, decode_class
 from lcil.sim import checks
-from lcil.sim.expert import ScriptedExpert, pick_waypoints, place_waypoints
+from lcil.sim.expert import pick_waypoints, place_waypoints
 from lcil.sim.table_top import TableTop
 
 BIN = 2
@@ -40,13 +41,9 @@ class BlindToBinContents(ColorDetector):
         return nearest_free(floor, slots, [True] * len(slots), camera)
 
 
-class TableTrusting:
-    """Picks the cup the words fit (from the simulator); places where the object
-    table's bin point says, as the policy does."""
-
-    def __init__(self, sim: TableTop):
-        self.sim, self.expert = sim, ScriptedExpert(sim)
-        self.actions, self.t = None, 0
+class TableTrusting(ExpertController):
+    """The expert's controller, but its places go where the object table's bin point
+    says, as the policy's do (its picks: the cup the words fit, from the simulator)."""
 
     def start(self, subtask, observation):
         if subtask.action == "pick":
@@ -58,15 +55,6 @@ class TableTrusting:
             b = self.sim.scene.objects[BIN]
             waypoints = place_waypoints(x, y, math.atan2(y - b.y, x - b.x))
         self.actions, self.t = self.expert.plan_waypoints(waypoints).actions, 0
-
-    def act(self, observation):
-        a = self.actions[min(self.t, len(self.actions) - 1)]
-        self.t += 1
-        return a
-
-    @property
-    def phase(self):
-        return min(1.0, self.t / len(self.actions))
 
 
 def _run():
