@@ -162,8 +162,6 @@ def record(request: RecordRequest) -> RunSummary:
                 f"scene seeds {clash[0]}..{clash[-1]} are already recorded in {layout.root}; "
                 f"omit --seed to continue after seed {max(used)}, or choose --seed {max(used) + 1} or above"
             )
-        if not plans and not recovered_shards:
-            return summary
         summary.first_seed = plans[0].seed if plans else None
         shards = _record_rounds(layout, request, plans, summary, wanted) if plans else []
         from recorders.merge import merge_and_swap
