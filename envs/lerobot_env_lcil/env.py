@@ -150,7 +150,7 @@ class SubTaskEnv(gym.Env):
             from lcil.perception.select import scene_detector
 
             detector = scene_detector(self.detector, self.sim.calibration(), self.sim.scene.world)  # this scene's camera: a world may move it
-            table, detections = detector.object_table(self.sim.render())
+            table, detections = detector.object_table(self.sim.render(), self.sim.depth() if detector.uses_depth else None)
             slot_objects = [match_detection(d, truth, truth_objects) for d in detections]
         return table.reshape(-1).astype(np.float32), slot_objects
 

@@ -105,7 +105,8 @@ class SimWorld:
         truth, truth_objects = self.sim.object_table()
         if self.detector is None:
             return truth, list(truth_objects), truth, truth_objects, None
-        found = [self._past_filled(d) for d in self.detector.table_detections(self.sim.render())[:SLOTS]]
+        depth = self.sim.depth() if self.detector.uses_depth else None
+        found = [self._past_filled(d) for d in self.detector.table_detections(self.sim.render(), depth)[:SLOTS]]
         table, order = table_of(found)
         detections = [found[i] for i in order]
         return table, [match_detection(d, truth, truth_objects) for d in detections], truth, truth_objects, detections

@@ -47,9 +47,10 @@ def evaluate_first_frames(scenes: int, first_seed: int = 0, split: str = "eval",
         try:
             truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i)), *(_size_and_yaw(o) if sized else ()))
                      for i, o in enumerate(sim.objects())]
-            image = sim.render()
+            image, depth = sim.render(), sim.depth()
             for name, make in makers.items():
-                found = [(d.class_id, d.bbox, d.point, d.size, d.yaw) for d in make(sim.calibration(), scene.world).detect(image)]
+                detector = make(sim.calibration(), scene.world)
+                found = [(d.class_id, d.bbox, d.point, d.size, d.yaw) for d in detector.detect(image, depth if detector.uses_depth else None)]
                 scores[name].add(truth, found, (sim.camera.height, sim.camera.width))
         finally:
             sim.close()
@@ -230,7 +231,7 @@ def snapshot(seed: int, settings: DemoSettings, subtasks_done: int = 0, detector
         # The detections as the image shows them (drawn on it), the table in its own
         # frame (the nominal camera's: the two differ where the world moved the camera).
         reader = scene_detector(detector, sim.calibration(), scene.world)
-        found = reader.detect(image)[:SLOTS]
+        found = reader.detect(image, sim.depth() if reader.uses_depth else None)[:SLOTS]
         table, order = table_of(reader.in_table_frame(found, *image.shape[:2]))
         detections = [found[i] for i in order]
         truth = [o for _, o in sim.free_objects()]

@@ -77,7 +77,11 @@ class CalibratedDetector:
 
     calibration = None  # lcil.sim.camera.Calibration; None: the arena's top camera at its nominal pose
 
-    def detect(self, image: np.ndarray) -> list[Detection]:
+    # Whether :meth:`detect` reads the camera's depth image when it is given one (the hue
+    # detector, the thesis's, reads colour alone).
+    uses_depth = False
+
+    def detect(self, image: np.ndarray, depth: np.ndarray | None = None) -> list[Detection]:
         raise NotImplementedError
 
     def _camera(self, height: int, width: int):
@@ -99,14 +103,14 @@ class CalibratedDetector:
             return list(detections)
         return [in_frame(d, seen_by, nominal) for d in detections]
 
-    def table_detections(self, image: np.ndarray) -> list[Detection]:
+    def table_detections(self, image: np.ndarray, depth: np.ndarray | None = None) -> list[Detection]:
         """:meth:`detect`'s objects in the table's frame (:meth:`in_table_frame`)."""
-        return self.in_table_frame(self.detect(image), *image.shape[:2])
+        return self.in_table_frame(self.detect(image, depth), *image.shape[:2])
 
-    def object_table(self, image: np.ndarray) -> tuple[np.ndarray, list[Detection]]:
+    def object_table(self, image: np.ndarray, depth: np.ndarray | None = None) -> tuple[np.ndarray, list[Detection]]:
         """The object table (SLOTS, SLOT_FEATURES) and the detections in slot order, both
         in the table's frame (:meth:`in_table_frame`)."""
-        detections = self.table_detections(image)[:SLOTS]
+        detections = self.table_detections(image, depth)[:SLOTS]
         table, order = table_of(detections)
         return table, [detections[i] for i in order]
 
@@ -159,8 +163,9 @@ class ColorDetector(CalibratedDetector):
             for lo, hi in HUE_BANDS[c]:
                 self._hue_to_color[lo:hi] = k
 
-    def detect(self, image: np.ndarray) -> list[Detection]:
-        """Free graspables (cups; with ``shapes`` also cylinders and blocks) and bins in ``image``."""
+    def detect(self, image: np.ndarray, depth: np.ndarray | None = None) -> list[Detection]:
+        """Free graspables (cups; with ``shapes`` also cylinders and blocks) and bins in
+        ``image``, by colour alone (``depth``, a depth image, is not read)."""
         _check_image(image)
         h, w = image.shape[:2]
         camera = self._camera(h, w)

@@ -37,6 +37,7 @@ from lcil.perception.detector import (
     slot_centres,
     too_thin_for_a_bin,
 )
+from lcil.perception.depth import cup_rims, heights, slot_taken
 from lcil.perception.footprint import size_class, top_face, top_height
 from lcil.scene.objects import (
     BIN_OUTER_HALF,
@@ -149,6 +150,8 @@ class LearnedDetector(CalibratedDetector):
     """Detect objects with a trained :class:`PixelNet` (same interface as
     :class:`lcil.perception.detector.ColorDetector`, ``shapes`` included)."""
 
+    uses_depth = True
+
     def __init__(self, model: PixelNet, config: NetConfig, calibration=None, shapes: bool = False):
         self.model = model.eval()
         self.config = config
@@ -181,21 +184,29 @@ class LearnedDetector(CalibratedDetector):
         sizes and yaws or not; None keeps this one's choice)."""
         return LearnedDetector(self.model, self.config, calibration, self.shapes if shapes is None else shapes)
 
-    def labels(self, image: np.ndarray) -> np.ndarray:
-        """Per-pixel class ids at the image's size."""
+    def logits(self, image: np.ndarray) -> torch.Tensor:
+        """Per-pixel class logits at the image's size, (classes, height, width)."""
         _check_image(image)
         h, w = image.shape[:2]
         if h % self.config.scale or w % self.config.scale:
             raise DetectorInputError(f"image {h}x{w} is not a multiple of the detector's scale {self.config.scale}")
         with torch.inference_mode():
             logits = self.model(to_input(image[None], self.config.scale))
-            logits = nn.functional.interpolate(logits, size=(h, w), mode="bilinear", align_corners=False)
-        return logits[0].argmax(0).numpy().astype(np.int64)
+            return nn.functional.interpolate(logits, size=(h, w), mode="bilinear", align_corners=False)[0]
 
-    def detect(self, image: np.ndarray) -> list[Detection]:
+    def labels(self, image: np.ndarray) -> np.ndarray:
+        """Per-pixel class ids at the image's size."""
+        return self.logits(image).argmax(0).numpy().astype(np.int64)
+
+    def detect(self, image: np.ndarray, depth: np.ndarray | None = None) -> list[Detection]:
+        """The objects in ``image``; with the same camera's ``depth`` image (metres along
+        the view axis, :mod:`lcil.perception.depth`) a cup is what is open at the top: the
+        network's cups that are not are dropped, open rims it missed are added in the
+        colour it rates highest there, and a bin's slot is taken where something stands."""
         h, w = image.shape[:2]
         camera = self._camera(h, w)
         labels = self.labels(image)
+        height_map = None if depth is None else heights(depth, camera)
         ppm = pixels_per_metre(camera)
         cup_px = 2 * CUP_RADIUS * pixels_per_metre(camera, CUP_HEIGHT)
         bin_px = 2 * BIN_OUTER_HALF * ppm
@@ -233,6 +244,9 @@ class LearnedDetector(CalibratedDetector):
                 else:
                     centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
                     cups.append(Detection(obj_type, color, bbox, area, centre, size, yaw, xy))
+        rims = None if height_map is None else cup_rims(height_map, camera)
+        if rims is not None:
+            cups = self._open_cups(cups, rims, height_map.shape, image, camera)
         # a cup inside a bin is the bin's contents, as in the recorded tables
         free = [c for c in cups if not any(cv2.pointPolygonTest(hull, (c.point[0] * w, c.point[1] * h), False) >= 0 for _, hull in bins)]
         # A network that knows only the thesis's classes was trained where every bin is the
@@ -240,7 +254,7 @@ class LearnedDetector(CalibratedDetector):
         sized = self.shapes and self.config.classes == CLASSES
         found = []
         for b, hull in bins:
-            point, slots = self._next_free_slot(hull, labels, camera, b.size if sized else None)
+            point, slots = self._next_free_slot(hull, labels, camera, b.size if sized else None, (height_map, rims))
             found.append(Detection(b.type, b.color, b.bbox, b.pixels, point, b.size, free_slots=slots))
         return found + free
 
@@ -254,15 +268,50 @@ class LearnedDetector(CalibratedDetector):
         turns = grasp_turns(obj_type)
         return size_class(obj_type, face), (face.yaw if turns else None), (face.centre if turns else None)
 
+    def _open_cups(self, cups: list[Detection], rims: list, shape: tuple[int, int], image: np.ndarray, camera) -> list[Detection]:
+        """The network's graspables with its cups checked against the depth image's open
+        rims (:func:`lcil.perception.depth.cup_rims`): a cup whose box holds no rim's centre
+        is not open (a distractor of a cup's colour) and goes; a rim no cup's box holds is
+        a cup the network missed, in the cup colour its probabilities favour over the rim's
+        silhouette."""
+        h, w = shape
+
+        def holds(c: Detection, rim) -> bool:
+            x0, y0, x1, y1 = c.bbox[0] * w, c.bbox[1] * h, c.bbox[2] * w, c.bbox[3] * h
+            return x0 <= rim.centre[0] <= x1 and y0 <= rim.centre[1] <= y1
+
+        kept = [c for c in cups if c.type != "cup" or any(holds(c, r) for r in rims)]
+        missed = [r for r in rims if not any(holds(c, r) for c in cups)]  # a block or a cylinder seen there holds it too
+        if not missed:
+            return kept
+        cup_probabilities = torch.softmax(self.logits(image), 0)[torch.from_numpy(CUP_IDS)]
+        for rim in missed:
+            cols, rows = rim.pixels[:, 0], rim.pixels[:, 1]
+            best = int(CUP_IDS[int(cup_probabilities[:, rows, cols].sum(1).argmax())])
+            _, color = decode_class(best)
+            x0, y0 = int(cols.min()), int(rows.min())
+            bbox = (x0 / w, y0 / h, (int(cols.max()) + 1) / w, (int(rows.max()) + 1) / h)
+            size, _, _ = self._measure("cup", rim.pixels, camera) if self.shapes else (None, None, None)
+            centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
+            kept.append(Detection("cup", color, bbox, len(rim.pixels), centre, size))
+        return kept
+
     @staticmethod
-    def _next_free_slot(hull, labels, camera, size: str | None):
+    def _next_free_slot(hull, labels, camera, size: str | None, depth=(None, None)):
         """The free slot nearest the robot's base (as far out as a bin of the measured
         ``size`` has them), and every free slot in that order: a slot is taken where a
         graspable of any colour stands, its labels covering :data:`SLOT_TAKEN` of the
-        disc around the slot's centre."""
-        floor, slots, radius = slot_centres(hull, camera, size or DEFAULT_SIZE["bin"])
+        disc around the slot's centre. ``depth``: the height map and its open rims (None,
+        None: no depth image); with them a slot is taken where something stands there
+        (:func:`lcil.perception.depth.slot_taken`)."""
+        size = size or DEFAULT_SIZE["bin"]
+        floor, slots, radius = slot_centres(hull, camera, size)
+        height_map, rims = depth
         free = []
         for p in slots:
+            if height_map is not None:
+                free.append(not slot_taken(height_map, p, radius, rims, camera, SHAPES[("bin", size)].slot_offset))
+                continue
             patch = disc(labels, p, radius)
             free.append(patch.size > 0 and np.isin(patch, GRASPABLE_IDS).mean() < SLOT_TAKEN)
         return nearest_free(floor, slots, free, camera)

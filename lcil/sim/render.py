@@ -60,6 +60,24 @@ class OffscreenRenderer:
         mujoco.mjr_readPixels(self._buffer, None, self._rect, self._context)
         return np.flipud(self._buffer).copy()
 
+    def render_depth(self, data: mujoco.MjData, camera_id: int) -> np.ndarray:
+        """A new (height, width) float32 image of each pixel's depth along the camera's
+        view axis, metres (a depth camera's z image, row 0 at the top)."""
+        _shared_gl()
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
+        self._camera.fixedcamid = camera_id
+        mujoco.mjv_updateScene(
+            self._model, data, self._option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL.value, self._scene
+        )
+        mujoco.mjr_render(self._rect, self._scene, self._context)
+        buffer = np.empty((self.height, self.width), dtype=np.float32)
+        mujoco.mjr_readPixels(None, buffer, self._rect, self._context)
+        # The depth buffer holds OpenGL's [0, 1] window depth; MuJoCo puts the clip planes
+        # at znear and zfar times the model's extent.
+        extent = self._model.stat.extent
+        near, far = self._model.vis.map.znear * extent, self._model.vis.map.zfar * extent
+        return np.flipud(near / (1.0 - buffer * (1.0 - near / far))).copy()
+
     def segment(self, data: mujoco.MjData, camera_id: int) -> np.ndarray:
         """The geom id seen at each pixel, (height, width) int32, -1 where no geom is
         (MuJoCo's segmentation rendering: each geom drawn in a colour encoding its id)."""

@@ -34,6 +34,12 @@ HOME_TCP = np.array([0.20, 0.0, 0.42])
 SPARE_PARKING = (1.6, 1.2)  # where spare cups wait: on the table plane, out of reach and out of view
 HOME_YAW = NATURAL_YAW_OFFSET  # the closing axis at home, reaching along +x
 SETTLE_SECONDS = 0.3
+# The depth camera's noise: a stereo sensor's error grows with the square of the range;
+# 2 mm at 1 m (a D4xx-class camera's well-lit figure) is 3.9 mm at the top camera's
+# 1.4 m. Its readings come in millimetre steps.
+DEPTH_NOISE = 0.002  # metres of standard deviation per square metre of range
+DEPTH_STEP = 0.001
+DEPTH_NOISE_STREAM = 7  # the scene seed's stream for the depth camera's noise
 
 
 @dataclass(frozen=True)
@@ -151,6 +157,7 @@ class TableTop:
         self.ik = ArmIK(self.model, self.arm.tcp.full_identifier, arm_joint_names, REST_POSTURE)
         self.home_q = self.ik.solve(HOME_TCP, gripper_down(HOME_YAW), REST_POSTURE)
         self._renderer: OffscreenRenderer | None = None
+        self._depth_noise: np.random.Generator | None = None
         self.reset()
 
     def _root_body_id(self, entity) -> int:
@@ -217,6 +224,23 @@ class TableTop:
         if self._renderer is None:
             self._renderer = OffscreenRenderer(self.model, self.camera.height, self.camera.width)
         return self._renderer.render(self.data, self._cam_id if view is None else self._view_ids[view])
+
+    def depth(self, noise: bool = True) -> np.ndarray:
+        """The top camera's depth image (:meth:`render`'s pixels), (height, width) float32
+        metres along the view axis: what an RGB-D camera in its place would measure.
+        ``noise``: a depth sensor's (:data:`DEPTH_NOISE`, rounded to its millimetre
+        steps), drawn afresh on every call from a stream of the scene's seed; off, the
+        simulator's exact depth."""
+        if self._renderer is None:
+            self._renderer = OffscreenRenderer(self.model, self.camera.height, self.camera.width)
+        exact = self._renderer.render_depth(self.data, self._cam_id)
+        if not noise:
+            return exact
+        if self._depth_noise is None:
+            self._depth_noise = np.random.default_rng(np.random.SeedSequence([self.scene.seed or 0, DEPTH_NOISE_STREAM]))
+        sigma = DEPTH_NOISE * exact.astype(np.float64) ** 2
+        noisy = exact + sigma * self._depth_noise.standard_normal(exact.shape)
+        return (np.round(noisy / DEPTH_STEP) * DEPTH_STEP).astype(np.float32)
 
     def calibration(self):
         """The top camera's intrinsics and pose (:class:`lcil.sim.camera.Calibration`) in this scene's world."""

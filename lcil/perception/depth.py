@@ -1,0 +1,145 @@
+"""What the top camera's depth image tells a detector that colour cannot.
+
+An RGB-D camera in the top camera's place (the simulator's depth buffer, with a depth
+sensor's noise: :meth:`lcil.sim.table_top.TableTop.depth`) gives every pixel's height
+above the table through the camera's calibration. Three facts follow from heights
+alone, whatever the light, the table or the colours:
+
+- a cup is open: its middle lies far below its rim (its floor is ~6 cm down), where a
+  ball, an ellipsoid, a capsule, a box or a solid cylinder of a cup's colour is highest
+  in its middle or flat on top: a network's "cup" that is not open is a distractor;
+- a cup stands where a ring of rim-high pixels encloses an open middle: a cup the
+  network calls background under a held-out light is still found, and the network is
+  asked only for its colour;
+- a bin's slot is taken where a rim or a solid top stands in it, not where it looks
+  different from the floor (a cup in the bin's own colour, a dim bin).
+
+Pure numpy / OpenCV: no simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from lcil.perception.detector import disc, pixels_per_metre
+from lcil.scene.objects import SHAPES, SIZES
+
+CUP_SHAPES = [SHAPES[("cup", s)] for s in SIZES]
+CUP_TOP = (min(s.height for s in CUP_SHAPES), max(s.height for s in CUP_SHAPES))
+# A rim's pixels: above this share of the lowest cup's height (over a bin's 4 cm walls and
+# most distractors' tops), below the tallest cup's top with a sensor's noise to spare.
+RIM_LOW = 0.75
+RIM_MARGIN = 0.015  # metres
+# Open: the middle of a cup's rim circle lies at least this far (metres) below its rim.
+# A standing cup's floor lies 5.6-6.1 cm below it (less off the image's centre, where
+# the inner wall hides part of the floor); a solid object's middle is its highest point
+# or level with its edge (BENCHMARKS.md: 0 of 75 cups and 8 of 8 false cups on clutter).
+OPENING = 0.025
+MIDDLE = 0.4  # of the rim circle's radius: the disc whose median height is the middle's
+RIM_DIAMETER = (0.75, 1.3)  # of the smallest and largest cup's rim: a ring this wide is a cup's
+# A bin's slot is taken where pixels this high above the table (a cup stands 6 cm tall;
+# a bin's floor is under 1 cm) cover this share of the disc around the slot's centre.
+SLOT_OBJECT_HEIGHT = 0.025
+SLOT_TAKEN = 0.3
+SLOT_NEAR = 0.8  # of a slot's offset: a cup's rim centre this near its centre stands in it (the simulator's own test)
+
+
+def heights(depth: np.ndarray, camera) -> np.ndarray:
+    """Each pixel's height above the table (z of the base frame, metres) from a depth
+    image (metres along the view axis) of ``camera`` (a :class:`lcil.sim.camera.Calibration`)."""
+    depth = np.asarray(depth, dtype=np.float64)
+    if depth.shape != (camera.height, camera.width):
+        raise ValueError(f"depth image {depth.shape[0]}x{depth.shape[1]} does not match the camera's "
+                         f"calibration {camera.height}x{camera.width}")
+    k = camera.intrinsics
+    u = (np.arange(camera.width) + 0.5 - k[0, 2]) / k[0, 0]
+    v = (np.arange(camera.height) + 0.5 - k[1, 2]) / k[1, 1]
+    r = camera.rotation
+    # z of R @ (u d, v d, d) + position, one row of R at a time
+    return camera.position[2] + depth * (r[2, 0] * u[None, :] + r[2, 1] * v[:, None] + r[2, 2])
+
+
+def opening(height_map: np.ndarray, centre: tuple[float, float], radius: float) -> float:
+    """How far (metres) the middle of the circle at ``centre`` (pixels, continuous) of
+    ``radius`` pixels lies below its highest ring: the rim's 90th percentile height less
+    the median height of the inner disc."""
+    h, w = height_map.shape
+    r0, r1 = max(int(centre[1] - radius), 0), min(int(centre[1] + radius) + 2, h)
+    c0, c1 = max(int(centre[0] - radius), 0), min(int(centre[0] + radius) + 2, w)
+    patch = height_map[r0:r1, c0:c1]
+    if patch.size == 0:
+        return 0.0
+    rows, cols = np.mgrid[r0:r1, c0:c1]
+    dist = np.hypot(cols + 0.5 - centre[0], rows + 0.5 - centre[1])
+    middle = patch[dist <= max(MIDDLE * radius, 1.0)]
+    ring = patch[dist <= radius]
+    if middle.size == 0:
+        return 0.0
+    return float(np.percentile(ring, 90) - np.median(middle))
+
+
+def is_open(height_map: np.ndarray, centre: tuple[float, float], radius: float) -> bool:
+    """Whether the circle at ``centre`` is a cup's open top (see :func:`opening`)."""
+    return opening(height_map, centre, radius) >= OPENING
+
+
+@dataclass(frozen=True)
+class Rim:
+    """A cup found in the height map: its rim circle and every pixel of its silhouette."""
+
+    centre: tuple[float, float]  # pixels, continuous
+    radius: float  # pixels
+    pixels: np.ndarray  # (N, 2) column, row indices: the rim, what it encloses, the walls below it
+
+
+def cup_rims(height_map: np.ndarray, camera) -> list[Rim]:
+    """Every open ring of a cup's width and height: cups, found by their shape alone."""
+    rim_px = pixels_per_metre(camera, CUP_TOP[1])
+    low, high = RIM_LOW * CUP_TOP[0], CUP_TOP[1] + RIM_MARGIN
+    band = ((height_map > low) & (height_map < high)).astype(np.uint8)
+    band = cv2.morphologyEx(band, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    widths = [2 * s.radius * rim_px for s in CUP_SHAPES]
+    lo, hi = RIM_DIAMETER[0] * min(widths), RIM_DIAMETER[1] * max(widths)
+    contours, _ = cv2.findContours(band, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    raised = (height_map > SLOT_OBJECT_HEIGHT / 2).astype(np.uint8)
+    rims = []
+    for contour in contours:
+        (cx, cy), radius = cv2.minEnclosingCircle(contour)
+        if not lo <= 2 * radius <= hi:
+            continue
+        filled = np.zeros_like(band)
+        cv2.drawContours(filled, [contour], -1, 1, thickness=cv2.FILLED)
+        if filled.sum() < 0.6 * math.pi * radius ** 2:  # an arc or a bar, no ring
+            continue
+        centre = (float(cx), float(cy))
+        if not is_open(height_map, centre, radius):
+            continue
+        # The silhouette: what stands within a little more than the rim's circle (a cup's
+        # outer wall shows below the rim off the image's centre).
+        around = np.zeros_like(band)
+        cv2.circle(around, (int(round(cx)), int(round(cy))), int(math.ceil(1.3 * radius)), 1, thickness=-1)
+        silhouette = (around & raised) | filled
+        points = cv2.findNonZero(silhouette)
+        rims.append(Rim(centre, float(radius), points.reshape(-1, 2)))
+    return rims
+
+
+def slot_taken(height_map: np.ndarray, point: np.ndarray, radius: int, rims: list[Rim], camera, pitch: float) -> bool:
+    """Whether something stands in the slot at ``point`` (pixels, continuous, at table
+    level): an open rim's centre, taken to the table plane at a cup's height, lies within
+    :data:`SLOT_NEAR` of the slot's ``pitch`` (its offset from the bin's centre, metres)
+    from it (a cup: its open middle reads as low as the floor), or heights over
+    :data:`SLOT_OBJECT_HEIGHT` cover :data:`SLOT_TAKEN` of the disc of ``radius`` pixels
+    around it (a solid object)."""
+    patch = disc(height_map, point, radius)
+    if patch.size == 0 or float((patch > SLOT_OBJECT_HEIGHT).mean()) >= SLOT_TAKEN:
+        return True
+    if not rims:
+        return False
+    slot = camera.to_table(np.asarray(point, dtype=float)[None], 0.0)[0, :2]
+    centres = camera.to_table(np.array([r.centre for r in rims]), CUP_TOP[1])[:, :2]
+    return bool(np.min(np.hypot(*(centres - slot).T)) < SLOT_NEAR * pitch)
