@@ -146,5 +146,5 @@ def register_bench(bench_sub) -> None:
     bd.add_argument("--seed", type=int, default=0, help="first scene seed (eval split)")
     bd.add_argument("--out", default="outputs/detector")
     add_world_options(bd)
-    bd.add_argument("--learned", default=None, help="a trained detector's folder (lcil train-detector), scored beside the hue detector")
+    bd.add_argument("--learned", default=None, help="a trained detector's folder (lcil train-detector), scored beside the hue detector, with the depth image and without it")
     bd.set_defaults(func=cmd_bench_detector)

@@ -30,6 +30,19 @@ def hue_detector(calibration, world=None):
     return scene_detector(True, calibration, world)
 
 
+class ColourOnly:
+    """A detector given the colour image alone (the depth image withheld): set beside the
+    same detector with depth, what the depth camera adds."""
+
+    uses_depth = False
+
+    def __init__(self, detector):
+        self.detector = detector
+
+    def detect(self, image: np.ndarray, depth: np.ndarray | None = None) -> list[Detection]:
+        return self.detector.detect(image)
+
+
 def evaluate_first_frames(scenes: int, first_seed: int = 0, split: str = "eval", camera=None, world=None,
                           detectors: dict | None = None) -> DetectionScore | dict[str, DetectionScore]:
     """Detection on the first frame of ``scenes`` random scenes: every object on the table.
@@ -141,12 +154,16 @@ def benchmark(scenes: int, out: Path, first_seed: int = 0) -> dict:
     return result
 
 
+COLOUR_ONLY = "learned, colour only"  # the world benchmark's name for the learned detector without its depth image
+
+
 def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str, ...] | None = None,
                     learned: str | Path | None = None, log=None) -> dict:
     """First frames of ``scenes`` evaluation scenes in the thesis world and under each
     axis of the varied world (``axes``: default every axis, then all at once): the
     same layouts each time, so the rows differ by the look alone. The hue detector and,
-    given its folder, the learned one score the same frames. ``log``: called with a line
+    given its folder, the learned one, with the camera's depth image and without it
+    (:data:`COLOUR_ONLY`), score the same frames. ``log``: called with a line
     as each row finishes (a 600-scene row takes minutes)."""
     from lcil.scene.world import LOOK_AXES, WorldConfig
 
@@ -154,6 +171,7 @@ def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str
     out.mkdir(parents=True, exist_ok=True)
     detectors = {"hue": hue_detector}
     if learned is not None:
+        detectors[COLOUR_ONLY] = lambda calibration, world: ColourOnly(scene_detector(str(learned), calibration, world))
         detectors["learned"] = lambda calibration, world: scene_detector(str(learned), calibration, world)
     rows = {"thesis": None, **{a: WorldConfig.preset("varied", a) for a in (axes or (*LOOK_AXES, "all"))}}
     result = {"scenes": scenes, "first_seed": first_seed, "detectors": list(detectors),

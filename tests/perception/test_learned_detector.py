@@ -376,8 +376,8 @@ def test_a_shapes_share_labels_every_type_and_trains_a_network_for_them(tmp_path
 
 def test_the_detector_bench_scores_both_detectors_on_the_same_frames_row_by_row(tmp_path):
     """``lcil bench detector --world varied``: the thesis row, then the axis asked for,
-    the hue detector and a learned one (here an untrained network) on the same frames,
-    each row reported as it finishes."""
+    the hue detector and a learned one (here an untrained network), with the depth image
+    and without it, on the same frames, each row reported as it finishes."""
     import torch
 
     from lcil.perception.learned import CONFIG_FILE, WEIGHTS_FILE
@@ -393,7 +393,7 @@ def test_the_detector_bench_scores_both_detectors_on_the_same_frames_row_by_row(
     rows = json.loads((tmp_path / "b" / "metrics.json").read_text())["axes"]
     assert list(rows) == ["thesis", "lighting"]
     for name, row in rows.items():
-        assert row["hue"]["objects"] == row["learned"]["objects"] > 0  # the same frames
+        assert row["hue"]["objects"] == row["learned"]["objects"] == row["learned, colour only"]["objects"] > 0  # the same frames
         line = next(x for x in proc.stderr.splitlines() if x.startswith(f"{name}: "))
         assert f"hue {row['hue']['accuracy']:.4f} found" in line and "learned" in line
     assert rows["thesis"]["hue"]["accuracy"] == 1.0  # the hue detector's own world
