@@ -62,7 +62,7 @@ def cmd_bench_detector(args) -> int:
         result = world_benchmark(args.scenes, Path(args.out), first_seed=args.seed, axes=axes, learned=args.learned,
                                  log=lambda line: print(line, file=sys.stderr, flush=True))
         print(world_markdown(result))
-        print(f"metrics.json in {args.out}")
+        print(f"metrics.json and per_class.md (found and false positives per class and axis) in {args.out}")
         return 0
     if args.axis is not None:
         raise UsageError(f"--axis {args.axis} needs --world varied (the thesis world varies nothing)")

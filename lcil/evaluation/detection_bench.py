@@ -185,6 +185,7 @@ def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str
             found = ", ".join(f"{d} {sc.accuracy:.4f} found, {sc.false_positives} false positives" for d, sc in scores.items())
             log(f"{name}: {found} ({result['axes'][name]['seconds']:.0f} s)")
     (out / "metrics.json").write_text(strict_json(result, indent=2))
+    (out / "per_class.md").write_text(per_class_markdown(result) + "\n")
     return result
 
 
@@ -202,6 +203,25 @@ def world_markdown(result: dict) -> str:
             lines.append(f"| {label} | {d} | {m['objects']} | {m['detected']} | {m['accuracy']:.4f} | "
                          f"{m['false_positives']} | {m['mean_iou']:.3f} | {m.get('wrong_size', '-')} | {yaw_p95} |")
     return "\n".join(lines)
+
+
+def per_class_markdown(result: dict) -> str:
+    """One table per detector: a row per class, a column per world row; each cell the
+    objects found of those on the table, and the false positives read as that class."""
+    rows = list(result["axes"])
+    out = []
+    for d in result["detectors"]:
+        classes = list(dict.fromkeys(c for row in rows for c in result["axes"][row][d]["per_class"]))
+        lines = [f"{d}: found / objects (false positives)", "",
+                 "| class | " + " | ".join(rows) + " |", "|---|" + "---|" * len(rows)]
+        for c in classes:
+            cells = []
+            for row in rows:
+                m = result["axes"][row][d]["per_class"].get(c)
+                cells.append("-" if m is None else f"{m['found']}/{m['objects']}" + (f" ({m['false_positives']})" if m["false_positives"] else ""))
+            lines.append(f"| {c} | " + " | ".join(cells) + " |")
+        out.append("\n".join(lines))
+    return "\n\n".join(out)
 
 
 def markdown(result: dict) -> str:

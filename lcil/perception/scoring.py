@@ -72,6 +72,8 @@ class DetectionScore:
     sized: int = 0  # objects whose truth names a size class (the shapes axis)
     wrong_size: int = 0  # of those, matched with the right class but another size (not counted as detected)
     yaw_errors: list[float] = field(default_factory=list)  # degrees, blocks found with the right class and size
+    found_by_class: Counter = field(default_factory=Counter)  # class id -> objects found
+    ious_by_class: dict[int, list[float]] = field(default_factory=dict)  # class id -> IoUs of those found
 
     @property
     def accuracy(self) -> float:
@@ -112,6 +114,8 @@ class DetectionScore:
                         if len(truth[r]) > 4 and truth[r][4] is not None and len(found[c]) > 4 and found[c][4] is not None:
                             self.yaw_errors.append(abs(math.degrees(math.remainder(found[c][4] - truth[r][4], math.pi))))
                         self.ious.append(float(overlap[r, c]))
+                        self.found_by_class[truth[r][0]] += 1
+                        self.ious_by_class.setdefault(truth[r][0], []).append(float(overlap[r, c]))
                         if image_size and len(truth[r]) > 2 and len(found[c]) > 2:
                             h, w = image_size
                             d = np.hypot((truth[r][2][0] - found[c][2][0]) * w, (truth[r][2][1] - found[c][2][1]) * h)
@@ -124,6 +128,25 @@ class DetectionScore:
                 self.false_positives += 1
                 self.confusion[(0, f[0])] += 1
         return self.detected - detected_before == len(truth) and self.false_positives == false_positives_before
+
+    def per_class(self) -> dict[str, dict]:
+        """For each class present (truly or as a detection), in class id order: its objects,
+        how many were found (one-to-one, IoU >= 0.5, the right class and size), its
+        accuracy, the false positives read as it, and its found objects' mean IoU."""
+        objects, spurious = Counter(), Counter()
+        for (t, d), n in self.confusion.items():
+            if t:
+                objects[t] += n
+            else:
+                spurious[d] += n
+        out = {}
+        for cid in sorted(set(objects) | set(spurious)):
+            n, found, ious = objects[cid], self.found_by_class[cid], self.ious_by_class.get(cid, [])
+            out[class_name(cid)] = {
+                "objects": n, "found": found, "accuracy": found / n if n else float("nan"),
+                "false_positives": spurious[cid], "mean_iou": float(np.mean(ious)) if ious else float("nan"),
+            }
+        return out
 
     def as_dict(self) -> dict:
         points = {
@@ -147,6 +170,7 @@ class DetectionScore:
                                       "max": float(np.max(e))}
         return {
             **sizes,
+            "per_class": self.per_class(),
             "action_points": points,
             "frames": self.frames,
             "objects": self.objects,
@@ -156,6 +180,12 @@ class DetectionScore:
             "mean_iou": self.mean_iou,
             "min_iou": float(np.min(self.ious)) if self.ious else float("nan"),
         }
+
+
+def class_name(class_id: int) -> str:
+    """A class id as people say it: "red cup"."""
+    obj_type, color = decode_class(class_id)
+    return f"{color} {obj_type}"
 
 
 def table_rows(table: np.ndarray) -> list[tuple[int, tuple, tuple]]:

@@ -7,7 +7,7 @@ from lcil.scene.objects import ObjectSpec, SceneSpec
 from lcil.scene.object_table import SLOT_FEATURES, SLOTS
 from lcil.perception.detector import ColorDetector, DetectorInputError, draw
 from lcil.evaluation.detection_bench import evaluate_first_frames, plot_confusion
-from lcil.perception.scoring import DetectionScore, iou
+from lcil.perception.scoring import DetectionScore, class_name, iou
 from lcil.scene.sampler import sample_scene
 from lcil.demos.rollout import perform
 from lcil.sim import checks
@@ -166,6 +166,16 @@ def test_scoring_arithmetic_and_plot(tmp_path):
     # A clean frame after a bad one: judged on its own objects, not the running totals.
     assert score.add(truth=[(1, (0.1, 0.1, 0.2, 0.2))], found=[(1, (0.1, 0.1, 0.2, 0.2))])
     assert not score.add(truth=[(1, (0.1, 0.1, 0.2, 0.2))], found=[(1, (0.1, 0.1, 0.2, 0.2)), (3, (0.9, 0.9, 1.0, 1.0))])
+    # Per class: a wrong class is a miss of the true one (not a false positive of the other),
+    # a detection matching nothing a false positive of the class it names.
+    per = score.per_class()
+    assert list(per) == [class_name(c) for c in (1, 2, 3, 7)]
+    assert per[class_name(1)] == {"objects": 3, "found": 3, "accuracy": 1.0, "false_positives": 0, "mean_iou": 1.0}
+    assert per[class_name(7)]["found"] == 0 and per[class_name(7)]["objects"] == 1 and per[class_name(2)]["accuracy"] == 0.0
+    assert per[class_name(3)]["false_positives"] == 2 and per[class_name(3)]["objects"] == 0
+    assert sum(m["objects"] for m in per.values()) == score.objects and sum(m["found"] for m in per.values()) == score.detected
+    assert sum(m["false_positives"] for m in per.values()) == score.false_positives
+    assert {c: m["found"] for c, m in score.as_dict()["per_class"].items()} == {c: m["found"] for c, m in per.items()}
     assert score.objects == 5 and score.detected == 3 and score.false_positives == 2
 
 

@@ -215,10 +215,12 @@ def test_a_missing_detector_is_a_clear_error(tmp_path):
     assert proc.returncode == 2 and "no trained detector there" in proc.stderr and not (tmp_path / "e").exists()
 
 
-@pytest.mark.parametrize("axis", ["clutter", "all"])
-def test_a_perfect_label_map_reads_into_the_true_objects_and_slots(axis, monkeypatch):
+@pytest.mark.parametrize("axis", ["lighting", "table", "camera", "clutter", "all"])
+@pytest.mark.parametrize("depth", [False, True])
+def test_a_perfect_label_map_reads_into_the_true_objects_and_slots(axis, depth, monkeypatch):
     """The reading of a label map (components, boxes, cups in bins, free slots), given the
-    simulator's own labels: what a fully trained network would hand it."""
+    simulator's own labels: what a fully trained network would hand it; with the depth
+    image too (its rims agree with every true cup, its slots with the bins' contents)."""
     score = DetectionScore()
     for seed in range(4):
         scene = sample_scene(seed, SceneConfig(prefill=1.0, world=WorldConfig.preset("varied", axis)), "eval")
@@ -228,7 +230,7 @@ def test_a_perfect_label_map_reads_into_the_true_objects_and_slots(axis, monkeyp
             detector = LearnedDetector(PixelNet(NetConfig(4, 2)), NetConfig(4, 2), sim.calibration())
             monkeypatch.setattr(detector, "labels", lambda image, m=truth_map: m)
             truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i))) for i, o in sim.free_objects()]
-            detections = detector.detect(sim.render())
+            detections = detector.detect(sim.render(), sim.depth() if depth else None)
             found = [(d.class_id, d.bbox, d.point) for d in detections]
             score.add(truth, found, (sim.camera.height, sim.camera.width))
             # No shapes axis: every object at its type's default size, as the recorded
@@ -397,6 +399,16 @@ def test_the_detector_bench_scores_both_detectors_on_the_same_frames_row_by_row(
         line = next(x for x in proc.stderr.splitlines() if x.startswith(f"{name}: "))
         assert f"hue {row['hue']['accuracy']:.4f} found" in line and "learned" in line
     assert rows["thesis"]["hue"]["accuracy"] == 1.0  # the hue detector's own world
+    for row in rows.values():  # per class, adding up to the row's figures
+        for d in ("hue", "learned"):
+            per = row[d]["per_class"]
+            assert sum(m["objects"] for m in per.values()) == row[d]["objects"]
+            assert sum(m["found"] for m in per.values()) == row[d]["detected"]
+            assert sum(m["false_positives"] for m in per.values()) == row[d]["false_positives"]
+    table = (tmp_path / "b" / "per_class.md").read_text()
+    assert "learned, colour only: found / objects" in table and "| thesis | lighting |" in table
+    some_class = next(iter(rows["thesis"]["hue"]["per_class"]))
+    assert f"| {some_class} |" in table
 
 
 @pytest.mark.parametrize("flags, message", [

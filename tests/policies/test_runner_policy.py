@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from lcil.scene.commands import satisfiable_commands
 from lcil.control.controllers import PolicyController
 from lcil.evaluation.scoring import score_command
@@ -20,6 +22,20 @@ def test_runner_drives_the_policy_through_the_fsm(tiny_checkpoint):
     assert sum(map(sum, first.attention_confusion)) == len(scene.objects)
     assert outcome.completed or (outcome.failure.startswith("control: ") and "\n" not in outcome.failure)
     assert len(outcome.frames) == len(outcome.frame_labels) > 0
+
+
+@pytest.mark.parametrize("axis", ["lighting", "table", "camera", "clutter", "all"])
+def test_the_policy_runs_a_command_in_every_look_axis(axis, tiny_checkpoint):
+    """A smoke test: a varied scene of each axis compiles with its look, the runner
+    expands its command and the tiny policy acts in it until the FSM stops."""
+    from lcil.evaluation.scenes import command_for
+    from lcil.scene.world import WorldConfig
+
+    scene, command = command_for(4, "sorting", WorldConfig.preset("varied", axis))
+    assert scene.world is not None and scene.world.axes
+    outcome = score_command(scene, command, PolicyController(tiny_checkpoint), max_steps=8, detector=False)
+    assert outcome.subtask_generation and outcome.attempts and outcome.attempts[0].steps > 0
+    assert outcome.completed or (outcome.failure.startswith("control: ") and "\n" not in outcome.failure)
 
 
 def test_small_policy_evaluation_writes_metrics(tiny_checkpoint, tmp_path):
