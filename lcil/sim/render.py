@@ -48,14 +48,18 @@ class OffscreenRenderer:
         self._model = model
         self._buffer = np.empty((height, width, 3), dtype=np.uint8)
 
-    def render(self, data: mujoco.MjData, camera_id: int) -> np.ndarray:
-        """A new (height, width, 3) uint8 image, row 0 at the top."""
+    def _update(self, data: mujoco.MjData, camera_id: int) -> None:
+        """Make this renderer's buffer current and build the scene camera ``camera_id`` sees."""
         _shared_gl()
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
         self._camera.fixedcamid = camera_id
         mujoco.mjv_updateScene(
             self._model, data, self._option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL.value, self._scene
         )
+
+    def render(self, data: mujoco.MjData, camera_id: int) -> np.ndarray:
+        """A new (height, width, 3) uint8 image, row 0 at the top."""
+        self._update(data, camera_id)
         mujoco.mjr_render(self._rect, self._scene, self._context)
         mujoco.mjr_readPixels(self._buffer, None, self._rect, self._context)
         return np.flipud(self._buffer).copy()
@@ -63,12 +67,7 @@ class OffscreenRenderer:
     def render_depth(self, data: mujoco.MjData, camera_id: int) -> np.ndarray:
         """A new (height, width) float32 image of each pixel's depth along the camera's
         view axis, metres (a depth camera's z image, row 0 at the top)."""
-        _shared_gl()
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
-        self._camera.fixedcamid = camera_id
-        mujoco.mjv_updateScene(
-            self._model, data, self._option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL.value, self._scene
-        )
+        self._update(data, camera_id)
         mujoco.mjr_render(self._rect, self._scene, self._context)
         buffer = np.empty((self.height, self.width), dtype=np.float32)
         mujoco.mjr_readPixels(None, buffer, self._rect, self._context)
@@ -81,12 +80,7 @@ class OffscreenRenderer:
     def segment(self, data: mujoco.MjData, camera_id: int) -> np.ndarray:
         """The geom id seen at each pixel, (height, width) int32, -1 where no geom is
         (MuJoCo's segmentation rendering: each geom drawn in a colour encoding its id)."""
-        _shared_gl()
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
-        self._camera.fixedcamid = camera_id
-        mujoco.mjv_updateScene(
-            self._model, data, self._option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL.value, self._scene
-        )
+        self._update(data, camera_id)
         self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = True
         self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
         try:
