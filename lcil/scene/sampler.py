@@ -173,15 +173,21 @@ def sample_scene(seed: int, config: SceneConfig | None = None, split: str = "tra
     graspables = list(zip(cup_colors, grasp_kinds))
     bins_wanted = list(zip(bin_colors, bin_sizes))
 
-    for _ in range(200):  # layouts; a failed layout restarts from an empty table
-        bins: list[ObjectSpec] = []
-        cups: list[ObjectSpec] = []
-        if _place_all(rng, bins_wanted, bins, _sample_bin) and _place_all(
-            rng, graspables, cups, lambda r, c: _sample_cup(r, c, bins, cups)
-        ):
-            inside = _prefill(seed, split, config, bins) if config.prefill > 0 else []
-            objects = tuple(cups + inside + bins)
-            return SceneSpec(objects=objects, seed=seed, split=split, world=sample_world(config.world, objects, seed, split))
+    # A crowded table of large bins and large graspables (the crowd and shapes axes
+    # together) may have no room for every graspable drawn: 10 of 600 evaluation seeds
+    # for 6-7 of them beside three bins. It then holds one fewer, as long as the counts
+    # stay the config's; any other table that does not fit is an error, as before.
+    fewest = min(c for c, b in counts if b == n_bins) if config.world.crowd and config.world.shapes else n_cups
+    for n in range(n_cups, fewest - 1, -1):
+        for _ in range(200):  # layouts; a failed layout restarts from an empty table
+            bins: list[ObjectSpec] = []
+            cups: list[ObjectSpec] = []
+            if _place_all(rng, bins_wanted, bins, _sample_bin) and _place_all(
+                rng, graspables[:n], cups, lambda r, c: _sample_cup(r, c, bins, cups)
+            ):
+                inside = _prefill(seed, split, config, bins) if config.prefill > 0 else []
+                objects = tuple(cups + inside + bins)
+                return SceneSpec(objects=objects, seed=seed, split=split, world=sample_world(config.world, objects, seed, split))
     raise SceneError(f"could not lay out {n_cups} cups and {n_bins} bins without collisions")
 
 

@@ -50,10 +50,9 @@ LOOK_AXES: tuple[str, ...] = ("lighting", "table", "camera", "clutter")
 # objects where the thesis's scenes hold at most 6 (:data:`lcil.scene.sampler.CROWD_OBJECTS`).
 OBJECT_AXES: tuple[str, ...] = ("shapes", "crowd")
 AXES: tuple[str, ...] = (*LOOK_AXES, *OBJECT_AXES)
-# What ``--axis all`` and the ``varied`` preset turn on: the look axes. The object axes
-# join them once the detector and the policy read their scenes as well (issue 15);
-# until then each is chosen on its own (``--axis shapes``, ``--axis crowd``).
-ALL_AXES: tuple[str, ...] = LOOK_AXES
+# What ``--axis all`` and the ``varied`` preset turn on: every axis, the looks and the
+# objects together (the learned detector reads the shapes from the depth image).
+ALL_AXES: tuple[str, ...] = AXES
 WORLDS: tuple[str, ...] = ("thesis", "varied")
 AXIS_CHOICES: tuple[str, ...] = (*AXES, "all")
 _STREAM = 6  # the scene seed's stream index for the world (0-5 are the layout, command, paraphrases, prefill)
@@ -139,8 +138,12 @@ CAMERA_BOUNDS = {"dx": 0.03, "dy": 0.006, "dz": 0.04, "pitch_deg": 3.0, "roll_de
 # Clutter: 1-3 distractors per scene that no command names; boxes, balls and lying
 # capsules in training, standing cylinders and ellipsoids held out. Colours neutral
 # or one of the objects' colour names; in-between hues (pink, teal, lime) held out.
+# Where the shapes axis is on too, a box or a standing cylinder in an object's colour
+# would be a block or a cylinder that no command names (no camera tells them apart):
+# there the distractors are round only, balls and capsules, ellipsoids held out.
 CLUTTER_COUNT = (1, 3)
 CLUTTER_SHAPES = (("box", "sphere", "capsule"), ("cylinder", "ellipsoid"))
+CLUTTER_SHAPES_BESIDE_SHAPES = (("sphere", "capsule"), ("ellipsoid",))
 CLUTTER_HALF_SIZE = (0.015, 0.03)  # footprint half-extent, metres
 # Heights of the round shapes in half-sizes: a ball, a capsule lying on its side
 # (radius 0.6), an ellipsoid (semi-axes 1.6, 1, 0.7). Boxes and cylinders: 2-6 cm.
@@ -194,7 +197,10 @@ def sample_world(config: WorldConfig, objects: tuple[ObjectSpec, ...], seed: int
         if axis not in config.axes:
             continue
         draw = _axis_draw(seed, split, k, axis)
-        parts[axis] = {"lighting": _lighting, "table": _table, "camera": _camera, "clutter": _clutter}[axis](draw, objects)
+        if axis == "clutter":
+            parts[axis] = _clutter(draw, objects, CLUTTER_SHAPES_BESIDE_SHAPES if config.shapes else CLUTTER_SHAPES)
+        else:
+            parts[axis] = {"lighting": _lighting, "table": _table, "camera": _camera}[axis](draw, objects)
         unseen += draw.unseen
     shades: tuple = ()
     if parts:  # the shade jitter goes with the look axes; an object axis alone keeps the thesis's colours
@@ -265,11 +271,11 @@ def workspace_in_view(jitter: CameraJitter, height: int = 240, width: int = 320,
     return bool((uv >= margin).all() and (uv[:, 0] <= width - margin).all() and (uv[:, 1] <= height - margin).all())
 
 
-def _clutter(draw: _Draw, objects) -> tuple[Distractor, ...]:
+def _clutter(draw: _Draw, objects, shapes=CLUTTER_SHAPES) -> tuple[Distractor, ...]:
     n = int(draw.rng.integers(CLUTTER_COUNT[0], CLUTTER_COUNT[1] + 1))
     placed: list[Distractor] = []
     for _ in range(n):
-        shape = draw.choice("shape", CLUTTER_SHAPES)
+        shape = draw.choice("shape", shapes)
         colour, rgb = _clutter_colour(draw)
         half = float(draw.rng.uniform(*CLUTTER_HALF_SIZE))
         height = float(draw.rng.uniform(0.02, 0.06)) if shape in ("box", "cylinder") else ROUND_HEIGHT[shape] * half
@@ -326,6 +332,7 @@ def describe_values() -> dict[str, dict[str, Any]]:
         "table": {"hue_deg": TABLE_HUE_DEG, "saturation": TABLE_SATURATION, "texture": TABLE_TEXTURES},
         "camera": {k: (f"|v| <= {b / 2:g}", f"{b / 2:g} < |v| <= {b:g}") for k, b in CAMERA_BOUNDS.items()},
         "clutter": {"count": f"{CLUTTER_COUNT[0]}-{CLUTTER_COUNT[1]}", "shape": CLUTTER_SHAPES,
+                    "shape_beside_the_shapes_axis": CLUTTER_SHAPES_BESIDE_SHAPES,
                     "colour": (("neutral", *sorted(NEUTRAL_COLOURS), "or a colour name"), tuple(sorted(HELD_OUT_COLOURS)))},
         "shade": {"hue_shift_deg": SHADE_HUE_DEG, "saturation_and_value_factor": SHADE_FACTOR},
     }

@@ -91,12 +91,12 @@ def _scene_frames(job) -> tuple[np.ndarray, np.ndarray]:
 
     from lcil.perception.learned import class_map
     from lcil.scene.sampler import SceneConfig, sample_scene
-    from lcil.scene.world import WorldConfig
+    from lcil.scene.world import LOOK_AXES, WorldConfig
     from lcil.sim.table_top import CameraConfig, TableTop
 
     seed, recipe = job
     rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
-    world = WorldConfig() if rng.random() < THESIS_SHARE else WorldConfig.preset("varied")
+    world = WorldConfig() if rng.random() < THESIS_SHARE else WorldConfig("varied", LOOK_AXES)
     # Its own stream: with no shapes share the frames are the recipe before's.
     if recipe.shapes > 0 and world.name == "varied" and np.random.default_rng([seed, 8]).random() < recipe.shapes / (1 - THESIS_SHARE):
         world = WorldConfig("varied", (*world.axes, "shapes"))

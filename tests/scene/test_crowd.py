@@ -66,6 +66,6 @@ def test_the_crowd_axis_owns_its_counts_and_draws_its_own_layout():
         SceneConfig(max_cups=3, world=WorldConfig.preset("varied", "crowd"))
     with pytest.raises(SceneError, match="draws its own objects"):
         in_world(sample_scene(3, split="eval"), WorldConfig.preset("varied", "crowd"))
-    assert "crowd" not in ALL_AXES  # `--axis all` stays the look axes
+    assert "crowd" in ALL_AXES  # `--axis all` and the varied preset hold the crowd too
     assert WorldConfig.preset("varied", "crowd").new_objects and not WorldConfig.preset("varied", "table").new_objects
     assert max(len(sample_scene(s, split="eval").objects) for s in range(200)) <= 6  # the thesis world as it was

@@ -68,8 +68,8 @@ def test_scene_description_gains_size_and_yaw_additively():
 
 
 def test_the_thesis_world_and_the_look_axes_hold_only_thesis_cups_and_bins():
-    assert "shapes" not in ALL_AXES  # `--axis all` is the look axes until the detector reads the shapes
-    for config in (SceneConfig(), SceneConfig(world=WorldConfig.preset("varied", "all"))):
+    looks = SceneConfig(world=WorldConfig("varied", tuple(a for a in ALL_AXES if a not in ("shapes", "crowd"))))
+    for config in (SceneConfig(), looks):
         for seed in range(40):
             for o in sample_scene(seed, config, "eval").objects:
                 assert (o.type, o.size) in (("cup", DEFAULT_SIZE["cup"]), ("bin", DEFAULT_SIZE["bin"]))

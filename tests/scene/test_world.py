@@ -6,7 +6,7 @@ import math
 import pytest
 
 from lcil.scene import world as W
-from lcil.scene.objects import CUP_RADIUS, WORKSPACE_X, WORKSPACE_Y, SceneError, SceneSpec
+from lcil.scene.objects import CUP_RADIUS, SHAPES, WORKSPACE_X, WORKSPACE_Y, SceneError, SceneSpec
 from lcil.scene.sampler import SceneConfig, point_to_bin_distance, sample_scene
 from lcil.scene.world import ALL_AXES, LOOK_AXES, WorldConfig, in_world
 
@@ -21,14 +21,20 @@ def test_the_thesis_world_adds_nothing_to_a_scene():
     assert WorldConfig.preset("thesis") == WorldConfig() and WorldConfig().label == "thesis"
 
 
-@pytest.mark.parametrize("axis", [*LOOK_AXES, "all"])
+def looks() -> SceneConfig:
+    """Every look axis together, the thesis's objects."""
+    return SceneConfig(world=WorldConfig("varied", LOOK_AXES))
+
+
+@pytest.mark.parametrize("axis", [*LOOK_AXES, "looks"])
 @pytest.mark.parametrize("split", ["train", "eval"])
 def test_an_axis_changes_the_look_but_not_the_layout(axis, split):
+    config = looks() if axis == "looks" else varied(axis)
     for seed in range(5):
-        plain, dressed = sample_scene(seed, split=split), sample_scene(seed, varied(axis), split)
+        plain, dressed = sample_scene(seed, split=split), sample_scene(seed, config, split)
         assert dressed.objects == plain.objects  # same objects, poses, so the same command
-        assert dressed.world == sample_scene(seed, varied(axis), split).world  # a function of the seed
-        on = ALL_AXES if axis == "all" else (axis,)
+        assert dressed.world == sample_scene(seed, config, split).world  # a function of the seed
+        on = LOOK_AXES if axis == "looks" else (axis,)
         assert dressed.world.axes == on
         for name in LOOK_AXES:
             value = getattr(dressed.world, name)
@@ -47,12 +53,44 @@ def test_an_object_axis_alone_keeps_the_thesis_look():
 def test_each_axis_draws_the_same_values_whichever_other_axes_are_on():
     for seed in range(5):
         alone = {a: sample_scene(seed, varied(a), "eval").world for a in LOOK_AXES}
-        both = sample_scene(seed, varied(), "eval").world
+        both = sample_scene(seed, looks(), "eval").world
         assert both.lighting == alone["lighting"].lighting
         assert both.table == alone["table"].table
         assert both.camera == alone["camera"].camera
         assert both.clutter == alone["clutter"].clutter
         assert both.shades == alone["lighting"].shades
+        # with the object axes on too, the objects are new, the light, table and camera not
+        every = sample_scene(seed, varied(), "eval").world
+        assert every.axes == ALL_AXES
+        assert (every.lighting, every.table, every.camera) == (both.lighting, both.table, both.camera)
+
+
+def test_the_varied_preset_holds_every_axis_and_its_scenes_lay_out():
+    assert set(ALL_AXES) == set(W.AXES) and WorldConfig.preset("varied") == WorldConfig.preset("varied", "all")
+    assert WorldConfig.preset("varied").label == "varied" and WorldConfig("varied", LOOK_AXES).label == "varied/" + "+".join(LOOK_AXES)
+    kinds, sizes = set(), []
+    for seed in range(300):  # crowded tables of large bins and graspables included
+        scene = sample_scene(seed, varied(), "eval")
+        n = len(scene.objects)
+        assert 7 <= n <= 10 and 2 <= len(scene.bins) <= 3 and 4 <= len(scene.graspables) <= 7, seed
+        kinds |= {(o.type, o.size) for o in scene.objects}
+        sizes.append(n)
+        assert scene.world.lighting is not None and scene.world.table is not None and scene.world.camera is not None
+    assert kinds == set(SHAPES)  # every type in both sizes
+    assert set(sizes) == {7, 8, 9, 10}
+
+
+def test_clutter_beside_the_shapes_axis_is_round_only():
+    """A box or a standing cylinder there would be a block or a cylinder no command names."""
+    seen = set()
+    for seed in range(300):
+        for split in ("train", "eval"):
+            seen |= {d.shape for d in sample_scene(seed, varied(), split).world.clutter}
+    assert seen == {"sphere", "capsule", "ellipsoid"}
+    alone = set()
+    for seed in range(100):
+        alone |= {d.shape for d in sample_scene(seed, varied("clutter"), "eval").world.clutter}
+    assert {"box", "cylinder"} <= alone  # the clutter axis alone keeps its lookalikes
 
 
 def _inside(value, lo_hi):
@@ -122,10 +160,11 @@ def test_shades_stay_inside_their_colour_name():
 
 
 def test_a_world_round_trips_through_the_scene_json():
-    scene = sample_scene(3, varied(), "eval")
-    again = SceneSpec.from_dict(json.loads(scene.to_json()))
-    assert again.world == scene.world and again.objects == scene.objects
-    assert in_world(sample_scene(3, split="eval"), WorldConfig.preset("varied")).world == scene.world
+    for config in (looks(), varied()):
+        scene = sample_scene(3, config, "eval")
+        again = SceneSpec.from_dict(json.loads(scene.to_json()))
+        assert again.world == scene.world and again.objects == scene.objects
+    assert in_world(sample_scene(3, split="eval"), WorldConfig("varied", LOOK_AXES)).world == sample_scene(3, looks(), "eval").world
 
 
 def test_the_light_colour_follows_its_temperature():
