@@ -22,7 +22,7 @@ def main() -> None:
     args = p.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     rows = []
-    for axis in ("thesis", *AXES, "all"):
+    for axis in ("thesis", *AXES, "looks", "all"):
         world = WorldConfig() if axis == "thesis" else WorldConfig.preset("varied", axis)
         tiles = []
         for seed in seeds:

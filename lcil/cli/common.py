@@ -95,7 +95,8 @@ def add_world_options(p) -> None:
     )
     p.add_argument(
         "--axis", default=None, choices=AXIS_CHOICES,
-        help="with --world varied, randomise only this axis (default: all)",
+        help="with --world varied, randomise only this axis, or the look axes together on the thesis's objects "
+        "(looks); default all: the looks, the shapes and the crowd",
     )
 
 

@@ -53,12 +53,16 @@ def cmd_detect(args) -> int:
 
 
 def cmd_bench_detector(args) -> int:
-    from lcil.evaluation.detection_bench import benchmark, markdown, world_benchmark, world_markdown
+    from lcil.evaluation.detection_bench import benchmark, check_learned_reads, markdown, world_benchmark, world_markdown, world_rows
 
     if args.learned is not None:
         require_detector(args.learned, "--learned")
     if args.world == "varied":  # the thesis world, then each axis (or the one asked for)
         axes = None if args.axis is None else (args.axis,)
+        try:
+            check_learned_reads(args.learned, world_rows(axes))
+        except ValueError as e:
+            raise UsageError(f"--learned {e}") from None
         result = world_benchmark(args.scenes, Path(args.out), first_seed=args.seed, axes=axes, learned=args.learned,
                                  log=lambda line: print(line, file=sys.stderr, flush=True))
         print(world_markdown(result))

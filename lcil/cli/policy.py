@@ -7,7 +7,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from lcil.cli.common import require_checkpoint
+from lcil.cli.common import UsageError, require_checkpoint
 from lcil.evaluation.precision_bench import DEFAULT_FRACTIONS
 from lcil.training.recipe import DATASET, OUTPUT, Recipe
 
@@ -23,6 +23,7 @@ def cmd_train(args) -> int:
     check_output(output)  # before recording or copying anything
     have = episodes_in(dataset)
     if have < recipe.episodes:
+        _check_top_up(dataset, have, recipe.episodes)
         from lcil.demos.rollout import DemoSettings
         from lcil.scene.sampler import RECORD_PREFILL, SceneConfig
         from recorders.record import RecordRequest, record
@@ -35,6 +36,21 @@ def cmd_train(args) -> int:
     checkpoint = train(recipe, dataset, output, device=args.device)
     print(f"trained checkpoint: {checkpoint}")
     return 0
+
+
+def _check_top_up(dataset: Path, have: int, want: int) -> None:
+    """The top-up records with ``lcil record``'s defaults (the thesis world): refused for
+    a dataset with episodes of another world, which it would silently mix in."""
+    if have == 0:
+        return
+    from recorders.world_meta import episode_worlds
+
+    worlds = {"+".join(w.get("axes", ())) or "varied" for w in episode_worlds(dataset, have) if w is not None}
+    if worlds:
+        raise UsageError(
+            f"{dataset} holds {have} episodes, some of the varied world ({', '.join(sorted(worlds))}), and lcil train's "
+            f"top-up would add {want - have} of the thesis world: record them yourself (lcil record --out {dataset} "
+            f"--world varied [--axis ...] --episodes {want - have}) or train on what is there (--episodes {have})")
 
 
 def cmd_bench_policy(args) -> int:

@@ -60,9 +60,11 @@ def evaluate_first_frames(scenes: int, first_seed: int = 0, split: str = "eval",
         try:
             truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i)), *(_size_and_yaw(o) if sized else ()))
                      for i, o in enumerate(sim.objects())]
-            image, depth = sim.render(), sim.depth()
-            for name, make in makers.items():
-                detector = make(sim.calibration(), scene.world)
+            chosen = {name: make(sim.calibration(), scene.world) for name, make in makers.items()}
+            image = sim.render()
+            # the depth image only where a detector reads it (24 ms a frame)
+            depth = sim.depth() if any(d.uses_depth for d in chosen.values()) else None
+            for name, detector in chosen.items():
                 found = [(d.class_id, d.bbox, d.point, d.size, d.yaw) for d in detector.detect(image, depth if detector.uses_depth else None)]
                 scores[name].add(truth, found, (sim.camera.height, sim.camera.width))
         finally:
@@ -157,6 +159,28 @@ def benchmark(scenes: int, out: Path, first_seed: int = 0) -> dict:
 COLOUR_ONLY = "learned, colour only"  # the world benchmark's name for the learned detector without its depth image
 
 
+def world_rows(axes: tuple[str, ...] | None = None) -> dict:
+    """The world benchmark's rows: the thesis world, then each of ``axes`` (default every
+    look axis, the looks together, then every axis at once: the looks, the shapes and the
+    crowd), name -> :class:`lcil.scene.world.WorldConfig`."""
+    from lcil.scene.world import LOOK_AXES, WorldConfig
+
+    return {"thesis": None, **{a: WorldConfig.preset("varied", a) for a in (axes or (*LOOK_AXES, "looks", "all"))}}
+
+
+def check_learned_reads(learned, rows: dict) -> None:
+    """A ValueError naming the rows a learned detector (its folder; None: none) cannot
+    read: those holding the shapes axis's objects, for one trained on cups and bins."""
+    shaped = [n for n, w in rows.items() if w is not None and w.shapes]
+    if learned is None or not shaped:
+        return
+    from lcil.perception.learned import knows_shapes
+
+    if not knows_shapes(learned):
+        raise ValueError(f"{learned} was trained on cups and bins only, and the {', '.join(shaped)} row(s) hold the shapes "
+                         "axis's objects: train one with `lcil train-detector --shapes SHARE`, or choose other rows (--axis)")
+
+
 def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str, ...] | None = None,
                     learned: str | Path | None = None, log=None) -> dict:
     """First frames of ``scenes`` evaluation scenes in the thesis world and under each
@@ -165,15 +189,14 @@ def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str
     given its folder, the learned one, with the camera's depth image and without it
     (:data:`COLOUR_ONLY`), score the same frames. ``log``: called with a line
     as each row finishes (a 600-scene row takes minutes)."""
-    from lcil.scene.world import LOOK_AXES, WorldConfig
-
+    rows = world_rows(axes)
+    check_learned_reads(learned, rows)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     detectors = {"hue": hue_detector}
     if learned is not None:
         detectors[COLOUR_ONLY] = lambda calibration, world: ColourOnly(scene_detector(str(learned), calibration, world))
         detectors["learned"] = lambda calibration, world: scene_detector(str(learned), calibration, world)
-    rows = {"thesis": None, **{a: WorldConfig.preset("varied", a) for a in (axes or (*LOOK_AXES, "all"))}}
     result = {"scenes": scenes, "first_seed": first_seed, "detectors": list(detectors),
               "learned": None if learned is None else str(learned), "axes": {}}
     for name, world in rows.items():

@@ -14,11 +14,13 @@ from pathlib import Path
 
 from lcil.scene.world import LOOK_AXES, OBJECT_AXES, WorldConfig
 
-# Every axis on its own, and the look axes all at once. The object rows read through a
+# Every axis on its own, the look axes together (on the thesis's objects), then every
+# axis at once. The object rows read through a
 # detector of their own (``lcil bench worlds --object-detector``, the hue detector by
-# default: it reads the shapes); the shapes row wants a policy trained on them (README,
-# "More than cups").
-ROWS: tuple[str, ...] = ("thesis", *LOOK_AXES, "all", *OBJECT_AXES)
+# default: it reads the shapes under the thesis's look); the all row, the looks and the
+# objects together, through ``--detector``, a learned one trained with the shapes. The
+# shapes and all rows want a policy trained on the shapes (README, "More than cups").
+ROWS: tuple[str, ...] = ("thesis", *LOOK_AXES, "looks", *OBJECT_AXES, "all")
 RUNNERS: dict[str, str] = {"lcil": "lcil policy", "expert": "expert oracle"}
 
 

@@ -12,7 +12,11 @@ alone, whatever the light, the table or the colours:
   network calls background under a held-out light is still found, and the network is
   asked only for its colour;
 - a bin's slot is taken where a rim or a solid top stands in it, not where it looks
-  different from the floor (a cup in the bin's own colour, a dim bin).
+  different from the floor (a cup in the bin's own colour, a dim bin);
+- a graspable's shape, size and yaw (the shapes axis): its top face is the pixels
+  within a centimetre of its highest, measured in metres in that plane with no wall to
+  undo; a block's is half as long again as it is wide, a cup's is a ring round an open
+  middle, a cylinder's a disc (:func:`read_graspable`).
 
 Pure numpy / OpenCV: no simulator.
 """
@@ -26,6 +30,7 @@ import cv2
 import numpy as np
 
 from lcil.perception.detector import disc, pixels_per_metre
+from lcil.perception.footprint import TopFace, plane_face, size_class
 from lcil.scene.objects import SHAPES, SIZES
 
 CUP_SHAPES = [SHAPES[("cup", s)] for s in SIZES]
@@ -143,3 +148,82 @@ def slot_taken(height_map: np.ndarray, point: np.ndarray, radius: int, rims: lis
     slot = camera.to_table(np.asarray(point, dtype=float)[None], 0.0)[0, :2]
     centres = camera.to_table(np.array([r.centre for r in rims]), CUP_TOP[1])[:, :2]
     return bool(np.min(np.hypot(*(centres - slot).T)) < SLOT_NEAR * pitch)
+
+
+# A graspable's top face: the pixels from this far below its top (metres; the sensor's
+# noise is 4 mm at the table: 2 sigma; a wall's top 8 mm seen from above is up to 3 mm
+# wide at the image's edge, which a deeper band would add to the face) to a little
+# above it (3 sigma).
+TOP_BAND = 0.008
+TOP_BAND_ABOVE = 0.012
+# Its top lies this high (metres): every graspable stands 6-6.5 cm tall; a bin's wall 4 cm.
+GRASPABLE_TOP = (0.05, 0.075)
+ROUND_ASPECT = 1.2  # a top face longer than this over its width is a block's (blocks: 1.5-1.6)
+# Each side of the face within this of its type's size (metres): farther, it is no one
+# graspable (two touching, a cup lying down) and nothing is read.
+SIDE_TOLERANCE = 0.008
+# Flat: a solid graspable's top is level, a ball's cap falls away from its middle (a
+# 6 cm ball's top centimetre is as wide as a cylinder's top): the middle half of the
+# face lying this much (metres) above its outer quarter is a dome, no graspable.
+DOME = 0.004
+
+
+def read_graspable(height_map: np.ndarray, pixels: np.ndarray, rims: list[Rim], camera) -> tuple[str, str, TopFace] | None:
+    """(type, size class, top face) of the graspable that the pixels ((N, 2) column, row
+    indices; a network's outline of it, a few pixels off) cover, from the height map
+    alone: its top face is the largest patch of pixels near the outline's highest
+    (:data:`TOP_BAND`) that touches the outline; it is a cup where one of ``rims`` (open
+    rings, :func:`cup_rims`) lies inside, else a block or a cylinder by the face's
+    aspect. None where no top at a graspable's height is there or its face fits no size."""
+    pixels = np.asarray(pixels).reshape(-1, 2)
+    h, w = height_map.shape
+    pad = 6
+    c0, r0 = max(int(pixels[:, 0].min()) - pad, 0), max(int(pixels[:, 1].min()) - pad, 0)
+    c1, r1 = min(int(pixels[:, 0].max()) + pad + 1, w), min(int(pixels[:, 1].max()) + pad + 1, h)
+    window = height_map[r0:r1, c0:c1]
+    outline = np.zeros(window.shape, np.uint8)
+    outline[pixels[:, 1] - r0, pixels[:, 0] - c0] = 1
+    outline = cv2.dilate(outline, np.ones((5, 5), np.uint8)).astype(bool)
+    raised = window[outline & (window > GRASPABLE_TOP[0] - TOP_BAND_ABOVE)]
+    if raised.size == 0:
+        return None
+    # Its top: the median of its highest pixels (a high percentile alone sits a sigma of
+    # the sensor's noise above the face).
+    high = float(np.percentile(raised, 90))
+    top = float(np.median(raised[raised >= high - TOP_BAND_ABOVE]))
+    if not GRASPABLE_TOP[0] <= top <= GRASPABLE_TOP[1]:
+        return None
+    band = ((window > top - TOP_BAND) & (window < top + TOP_BAND_ABOVE)).astype(np.uint8)
+    # A cup's rim is a ring a pixel or two wide that the noise breaks: close it.
+    band = cv2.morphologyEx(band, cv2.MORPH_CLOSE, np.ones((3, 3), np.uint8))
+    n, labels = cv2.connectedComponents(band, connectivity=8)
+    if n < 2:
+        return None
+    overlap = np.bincount(labels[outline], minlength=n)
+    overlap[0] = 0
+    patch = labels == int(overlap.argmax())
+    rows, cols = np.nonzero(patch)
+    face = plane_face(np.stack([cols + c0, rows + r0], axis=1), camera, top)
+    if face is None or face.short <= 0:
+        return None
+    inside = [r for r in rims if c0 + cols.min() <= r.centre[0] <= c0 + cols.max() + 1
+              and r0 + rows.min() <= r.centre[1] <= r0 + rows.max() + 1]
+    if not inside and dome(window[patch], cols, rows) > DOME:
+        return None
+    kind = "cup" if inside else "block" if face.long > ROUND_ASPECT * face.short else "cylinder"
+    size = size_class(kind, face)
+    shape = SHAPES[(kind, size)]
+    if abs(face.long - 2 * max(shape.half_x, shape.half_y)) > SIDE_TOLERANCE or abs(face.short - shape.width) > SIDE_TOLERANCE:
+        return None
+    return kind, size, face
+
+
+def dome(values: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> float:
+    """How far (metres) a face's middle half lies above its outer quarter: the median
+    height of its pixels (``values`` at ``cols``, ``rows``) nearer its centre than half
+    its reach, less the median of those beyond three quarters of it."""
+    reach = np.hypot(cols - cols.mean(), rows - rows.mean())
+    middle, outer = values[reach <= 0.5 * reach.max()], values[reach >= 0.75 * reach.max()]
+    if middle.size == 0 or outer.size == 0:
+        return 0.0
+    return float(np.median(middle) - np.median(outer))

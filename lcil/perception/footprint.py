@@ -40,8 +40,7 @@ def top_face(pixels: np.ndarray, camera, height: float) -> TopFace | None:
     pixels = np.asarray(pixels, dtype=float).reshape(-1, 2)
     if len(pixels) < 3:
         return None
-    corners = (pixels[:, None, :] + np.array([[0, 0], [1, 0], [0, 1], [1, 1]], dtype=float)[None]).reshape(-1, 2)
-    hull = cv2.convexHull(corners.astype(np.float32))
+    hull = cv2.convexHull(_pixel_corners(pixels))
     points = camera.to_table(hull.reshape(-1, 2), height)[:, :2] * MM
     outline = cv2.convexHull(points.astype(np.float32))
     centre = points.mean(axis=0)
@@ -49,7 +48,33 @@ def top_face(pixels: np.ndarray, camera, height: float) -> TopFace | None:
     area, face = cv2.intersectConvexConvex(outline, (outline.reshape(-1, 2) - sweep).astype(np.float32).reshape(-1, 1, 2))
     if area <= 0 or face is None or len(face) < 3:
         return None
-    rect = cv2.minAreaRect(face.astype(np.float32))
+    return _rectangle(face)
+
+
+def plane_face(pixels: np.ndarray, camera, height: float) -> TopFace | None:
+    """The face of the pixels ((N, 2) column, row indices) that all lie in the plane
+    ``z = height`` (a top face picked out by its height in a depth image, so no walls to
+    undo): the rectangle around the pixels' centres. Whole pixels would add a pixel's
+    width (2.4 mm at 240x320; measured 2-3 mm over every type's true sides), and the
+    top of the walls seen beside the face, in its band of heights, adds as much again."""
+    pixels = np.asarray(pixels, dtype=float).reshape(-1, 2)
+    if len(pixels) < 3:
+        return None
+    hull = cv2.convexHull((pixels + 0.5).astype(np.float32))
+    points = camera.to_table(hull.reshape(-1, 2), height)[:, :2] * MM
+    if cv2.contourArea(points.astype(np.float32)) <= 0:
+        return None
+    return _rectangle(points)
+
+
+def _pixel_corners(pixels: np.ndarray) -> np.ndarray:
+    """The four corners of every pixel ((N, 2) column, row indices), float32 for OpenCV."""
+    return (pixels[:, None, :] + np.array([[0, 0], [1, 0], [0, 1], [1, 1]], dtype=float)[None]).reshape(-1, 2).astype(np.float32)
+
+
+def _rectangle(points_mm: np.ndarray) -> TopFace:
+    """The minimum-area rectangle of a polygon (millimetres) as a :class:`TopFace`."""
+    rect = cv2.minAreaRect(np.asarray(points_mm, dtype=np.float32).reshape(-1, 1, 2))
     (cx, cy), (w, h), _ = rect
     box = cv2.boxPoints(rect)
     edges = [box[1] - box[0], box[2] - box[1]]

@@ -37,7 +37,7 @@ from lcil.perception.detector import (
     slot_centres,
     too_thin_for_a_bin,
 )
-from lcil.perception.depth import cup_rims, heights, slot_taken
+from lcil.perception.depth import cup_rims, heights, read_graspable, slot_taken
 from lcil.perception.footprint import size_class, top_face, top_height
 from lcil.scene.objects import (
     BIN_OUTER_HALF,
@@ -58,6 +58,7 @@ from lcil.scene.objects import (
 CLASSES = 1 + len(OBJECT_TYPES) * len(COLOR_NAMES)
 THESIS_CLASSES = 1 + len(THESIS_TYPES) * len(COLOR_NAMES)
 WEIGHTS_FILE = "detector.pt"
+SAME_OBJECT = 0.015  # metres between two top faces read from the depth image: one object
 CUP_MIN_AREA = 0.4  # of a whole cup's top view: smaller cup parts are dropped
 CONFIG_FILE = "detector.json"
 # A bin's slot is taken where graspable labels (a cup of any colour; a block, a cylinder)
@@ -207,6 +208,10 @@ class LearnedDetector(CalibratedDetector):
         camera = self._camera(h, w)
         labels = self.labels(image)
         height_map = None if depth is None else heights(depth, camera)
+        # The shapes axis with a depth image: what a graspable is, its size and its yaw
+        # come from its top face's heights (:func:`read_graspable`), the network says
+        # where one is and its colour.
+        by_depth = self.shapes and height_map is not None
         ppm = pixels_per_metre(camera)
         cup_px = 2 * CUP_RADIUS * pixels_per_metre(camera, CUP_HEIGHT)
         bin_px = 2 * BIN_OUTER_HALF * ppm
@@ -219,7 +224,11 @@ class LearnedDetector(CalibratedDetector):
         min_part["cup"] = CUP_MIN_AREA * math.pi * (cup_px / 2) ** 2
         max_side = {t: 1.6 * 2 * SHAPES[(t, "large")].radius * pixels_per_metre(camera, CUP_HEIGHT) for t in ("block", "cylinder")}
         max_side["cup"] = 1.6 * cup_px
-        cups, bins = [], []
+        if by_depth:  # the type is the depth image's to say: any graspable's bounds
+            min_part = dict.fromkeys(min_part, min(min_part.values()))
+            max_side = dict.fromkeys(max_side, max(max_side.values()))
+        rims = None if height_map is None else cup_rims(height_map, camera)
+        cups, bins, faces = [], [], []
         for cid in np.unique(labels):
             decoded = decode_class(int(cid)) if cid else None
             if decoded is None:
@@ -237,16 +246,27 @@ class LearnedDetector(CalibratedDetector):
                 hull = cv2.convexHull(points) if obj_type == "bin" else None
                 if hull is not None and too_thin_for_a_bin(hull, bin_px):
                     continue
+                centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
+                if hull is None and by_depth:
+                    read = read_graspable(height_map, points, rims, camera)
+                    if read is None:
+                        continue  # no top of a graspable's height and size there
+                    kind, size, face = read
+                    if any(math.dist(face.centre, f) < SAME_OBJECT for f in faces):
+                        continue  # one object the network split in two classes: read once
+                    faces.append(face.centre)
+                    turns = grasp_turns(kind)
+                    cups.append(Detection(kind, color, bbox, area, centre, size, face.yaw if turns else None,
+                                          face.centre if turns else None))
+                    continue
                 # only what is kept is measured, and only where the scene has sizes to tell
                 size, yaw, xy = self._measure(obj_type, points, camera) if self.shapes else (None, None, None)
                 if hull is not None:
                     bins.append((Detection("bin", color, bbox, area, size=size), hull))
                 else:
-                    centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
                     cups.append(Detection(obj_type, color, bbox, area, centre, size, yaw, xy))
-        rims = None if height_map is None else cup_rims(height_map, camera)
         if rims is not None:
-            cups = self._open_cups(cups, rims, height_map.shape, image, camera)
+            cups = self._open_cups(cups, rims, height_map, image, camera)
         # a cup inside a bin is the bin's contents, as in the recorded tables
         free = [c for c in cups if not any(cv2.pointPolygonTest(hull, (c.point[0] * w, c.point[1] * h), False) >= 0 for _, hull in bins)]
         # A network that knows only the thesis's classes was trained where every bin is the
@@ -268,13 +288,13 @@ class LearnedDetector(CalibratedDetector):
         turns = grasp_turns(obj_type)
         return size_class(obj_type, face), (face.yaw if turns else None), (face.centre if turns else None)
 
-    def _open_cups(self, cups: list[Detection], rims: list, shape: tuple[int, int], image: np.ndarray, camera) -> list[Detection]:
+    def _open_cups(self, cups: list[Detection], rims: list, height_map: np.ndarray, image: np.ndarray, camera) -> list[Detection]:
         """The network's graspables with its cups checked against the depth image's open
         rims (:func:`lcil.perception.depth.cup_rims`): a cup whose box holds no rim's centre
         is not open (a distractor of a cup's colour) and goes; a rim no cup's box holds is
         a cup the network missed, in the cup colour its probabilities favour over the rim's
         silhouette."""
-        h, w = shape
+        h, w = height_map.shape
 
         def holds(c: Detection, rim) -> bool:
             x0, y0, x1, y1 = c.bbox[0] * w, c.bbox[1] * h, c.bbox[2] * w, c.bbox[3] * h
@@ -291,7 +311,10 @@ class LearnedDetector(CalibratedDetector):
             _, color = decode_class(best)
             x0, y0 = int(cols.min()), int(rows.min())
             bbox = (x0 / w, y0 / h, (int(cols.max()) + 1) / w, (int(rows.max()) + 1) / h)
-            size, _, _ = self._measure("cup", rim.pixels, camera) if self.shapes else (None, None, None)
+            size = None
+            if self.shapes:  # its rim's ring in the height map, as every graspable's top face
+                read = read_graspable(height_map, rim.pixels, [rim], camera)
+                size = read[1] if read is not None and read[0] == "cup" else self._measure("cup", rim.pixels, camera)[0]
             centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
             kept.append(Detection("cup", color, bbox, len(rim.pixels), centre, size))
         return kept

@@ -54,7 +54,9 @@ AXES: tuple[str, ...] = (*LOOK_AXES, *OBJECT_AXES)
 # objects together (the learned detector reads the shapes from the depth image).
 ALL_AXES: tuple[str, ...] = AXES
 WORLDS: tuple[str, ...] = ("thesis", "varied")
-AXIS_CHOICES: tuple[str, ...] = (*AXES, "all")
+# ``--axis looks``: the look axes together on the thesis's objects (the world table's
+# looks row, and recordings whose every column the thesis world's policy reads).
+AXIS_CHOICES: tuple[str, ...] = (*AXES, "looks", "all")
 _STREAM = 6  # the scene seed's stream index for the world (0-5 are the layout, command, paraphrases, prefill)
 _SHADE_STREAM = 4  # the shade jitter's own sub-stream (0-3: the look axes)
 SHAPES_STREAM = 5  # the shapes axis's (which type and size each object is)
@@ -78,7 +80,8 @@ class WorldConfig:
 
     @classmethod
     def preset(cls, name: str = "thesis", axis: str | None = None) -> WorldConfig:
-        """``thesis``, or ``varied`` with one axis (``axis``) or all of them (None / "all")."""
+        """``thesis``, or ``varied`` with one axis (``axis``), the look axes ("looks") or
+        all of them (None / "all")."""
         if name not in WORLDS:
             raise SceneError(f"unknown world {name!r}; choose from {', '.join(WORLDS)}")
         if axis is not None and axis not in AXIS_CHOICES:
@@ -87,6 +90,8 @@ class WorldConfig:
             if axis not in (None,):
                 raise SceneError(f"--axis {axis} needs --world varied (the thesis world varies nothing)")
             return cls()
+        if axis == "looks":
+            return cls("varied", LOOK_AXES)
         return cls("varied", ALL_AXES if axis in (None, "all") else (axis,))
 
     @property

@@ -15,7 +15,7 @@ LCIL = str(Path(sys.executable).with_name("lcil"))
 def test_an_evaluation_scene_keeps_its_layout_and_command_in_every_world():
     for seed, kind in scene_plan(6, 40):
         plain_scene, plain_command = command_for(seed, kind)
-        for axis in ("lighting", "clutter", "all"):
+        for axis in ("lighting", "clutter", "looks"):
             scene, command = command_for(seed, kind, WorldConfig.preset("varied", axis))
             assert scene.objects == plain_scene.objects and command == plain_command
             assert scene.world is not None and scene.world.axes

@@ -215,7 +215,7 @@ def test_a_missing_detector_is_a_clear_error(tmp_path):
     assert proc.returncode == 2 and "no trained detector there" in proc.stderr and not (tmp_path / "e").exists()
 
 
-@pytest.mark.parametrize("axis", ["lighting", "table", "camera", "clutter", "all"])
+@pytest.mark.parametrize("axis", ["lighting", "table", "camera", "clutter", "looks"])
 @pytest.mark.parametrize("depth", [False, True])
 def test_a_perfect_label_map_reads_into_the_true_objects_and_slots(axis, depth, monkeypatch):
     """The reading of a label map (components, boxes, cups in bins, free slots), given the

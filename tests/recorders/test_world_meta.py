@@ -46,6 +46,11 @@ def test_each_episode_records_its_world_and_its_cameras_pose(tmp_path):
         assert not np.allclose(calibration[str(e)]["base_from_camera"], top_camera(64, 80).to_dict()["base_from_camera"])
     card = (out / "README.md").read_text()
     assert "meta/world.json" in card
+    # lcil train's top-up records thesis episodes: refused here, before anything is written
+    proc = subprocess.run([LCIL, "train", "--dataset", str(out), "--episodes", "9", "--output", str(tmp_path / "train")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2 and "some of the varied world" in proc.stderr and "--episodes 5" in proc.stderr, proc.stderr[-2000:]
+    assert len(dataset_seeds(out)) == 5 and not (tmp_path / "train").exists()
     runs = [json.loads(x) for x in out.with_name("varied.mcap").joinpath("runs.jsonl").read_text().splitlines()]
     assert [r["settings"]["scene"]["world"]["name"] for r in runs] == ["varied", "thesis"]
 

@@ -67,6 +67,7 @@ def test_each_axis_draws_the_same_values_whichever_other_axes_are_on():
 
 def test_the_varied_preset_holds_every_axis_and_its_scenes_lay_out():
     assert set(ALL_AXES) == set(W.AXES) and WorldConfig.preset("varied") == WorldConfig.preset("varied", "all")
+    assert WorldConfig.preset("varied", "looks") == WorldConfig("varied", LOOK_AXES)
     assert WorldConfig.preset("varied").label == "varied" and WorldConfig("varied", LOOK_AXES).label == "varied/" + "+".join(LOOK_AXES)
     kinds, sizes = set(), []
     for seed in range(300):  # crowded tables of large bins and graspables included

@@ -158,7 +158,7 @@ def test_a_varied_recording_gives_the_policy_what_the_thesis_world_does():
     world's, bit for bit (so 2,000 varied episodes train the thesis world's checkpoint)."""
     camera = CameraConfig(96, 128)
     for seed in (0, 3):
-        varied = record_command(seed, DemoSettings(scene=SceneConfig(world=WorldConfig.preset("varied")), camera=camera))
+        varied = record_command(seed, DemoSettings(scene=SceneConfig(world=WorldConfig.preset("varied", "looks")), camera=camera))
         thesis = record_command(seed, DemoSettings(camera=camera))
         assert varied.scene.world.camera is not None and varied.command == thesis.command
         assert len(varied.episodes) == len(thesis.episodes) > 0
