@@ -19,7 +19,7 @@ export HF_HUB_OFFLINE := 1
 # Headless rendering on the CPU (Mesa EGL); MUJOCO_GL=osmesa is the fallback.
 export MUJOCO_GL ?= egl
 
-.PHONY: record test bench bench-perturb bench-worlds train train-detector eval venv clean-venv
+.PHONY: record test bench bench-perturb bench-worlds train train-detector train-detector-shapes eval venv clean-venv
 
 venv: $(ENV)
 
@@ -65,20 +65,26 @@ bench: $(ENV)
 bench-perturb: $(ENV)
 	$(BIN)/lcil bench perturb --out outputs/eval/perturb --policy $(CHECKPOINT) $(ARGS)
 
-# The learned detector (lcil train-detector's recipe; weights outside git, like the
-# policy's): trained once, kept.
+# The learned detectors (lcil train-detector's recipes; weights outside git, like the
+# policy's): trained once, kept. DETECTOR: cups and bins; SHAPES_DETECTOR: every type,
+# for the varied world with every axis on (the shapes under the varied looks).
 DETECTOR ?= outputs/detector
+SHAPES_DETECTOR ?= outputs/detector_shapes
 train-detector: $(DETECTOR)/detector.pt
 $(DETECTOR)/detector.pt: | $(ENV)
 	$(BIN)/lcil train-detector --out $(DETECTOR)
+train-detector-shapes: $(SHAPES_DETECTOR)/detector.pt
+$(SHAPES_DETECTOR)/detector.pt: | $(ENV)
+	$(BIN)/lcil train-detector --shapes 0.3 --scenes 1400 --out $(SHAPES_DETECTOR)
 
 # The thesis world and each axis of the varied world, lcil and the expert oracle, 600
-# scenes a cell; the thesis and look rows through the learned detector (trained first
-# if missing), the object rows through the hue detector; finished cells are kept. The
-# table and plot go to outputs/eval/worlds. The shapes row wants a policy trained on the
-# shapes (CHECKPOINT=..., README "More than cups"); ARGS="--worlds ..." picks rows.
-bench-worlds: $(ENV) $(DETECTOR)/detector.pt
-	$(BIN)/lcil bench worlds --out outputs/eval/worlds --policy $(CHECKPOINT) --detector $(DETECTOR) $(ARGS)
+# scenes a cell; the thesis and look rows through the learned detector, the all row
+# through the shapes one (both trained first if missing), the object rows through the
+# hue detector; finished cells are kept. The table and plot go to outputs/eval/worlds.
+# The shapes and all rows want a policy trained on the shapes (CHECKPOINT=..., README
+# "More than cups"); ARGS="--worlds ..." picks rows.
+bench-worlds: $(ENV) $(DETECTOR)/detector.pt $(SHAPES_DETECTOR)/detector.pt
+	$(BIN)/lcil bench worlds --out outputs/eval/worlds --policy $(CHECKPOINT) --detector $(DETECTOR) --all-detector $(SHAPES_DETECTOR) $(ARGS)
 
 clean-venv:
 	rm -rf $(VENV)

@@ -34,7 +34,7 @@ class LcilEnv(EnvConfig):
     visual: str = "low"  # the Panda's visual model in the camera, as the recorder's --visual
     perturb: str | None = None  # a perturbation of lcil.sim.perturb, as lcil eval --perturb
     world: str = "thesis"  # how scenes look, as lcil eval --world: thesis or varied
-    axis: str | None = None  # with world varied, only this axis (lighting, table, camera, clutter, shapes, crowd; None: all)
+    axis: str | None = None  # with world varied, only this axis (lighting, table, camera, clutter, shapes, crowd), looks (the four look axes), or None: all
     detector: str = "hue"  # with object_table detector: hue, or the folder of a detector from lcil train-detector
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {

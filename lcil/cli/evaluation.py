@@ -260,14 +260,16 @@ def cmd_bench_worlds(args) -> int:
     _check_sweep_scenes(args.scenes)
     # The look rows (and the thesis row) read through --detector; the object rows, whose
     # looks are the thesis world's, through --object-detector; the all row, the looks
-    # and the objects at once, through --detector, which must then know the shapes.
+    # and the objects at once, through --all-detector (default --detector), which must
+    # then know the shapes.
     looks = [r for r in rows if not wt.object_row(r) and r != "all"]
     objects = [r for r in rows if wt.object_row(r)]
     detectors = {}
     if looks:
         detectors.update(dict.fromkeys(looks, detector_choice(args, shapes=False)))
     if "all" in rows:
-        detectors["all"] = detector_choice(args, shapes=True)
+        flag = "--all-detector" if args.all_detector else "--detector"
+        detectors["all"] = detector_choice(args, shapes=True, value=args.all_detector or args.detector, flag=flag)
     if objects:
         detectors.update(dict.fromkeys(objects, detector_choice(args, shapes="shapes" in objects, value=args.object_detector,
                                                                 flag="--object-detector")))
@@ -308,8 +310,11 @@ def register_bench(bench_sub) -> None:
     bw.add_argument("--seed", type=int, default=0, help="first evaluation scene seed")
     bw.add_argument("--worlds", default=",".join(WORLD_ROWS), help=f"comma-separated, from {', '.join(WORLD_ROWS)}")
     bw.add_argument("--runners", default=",".join(WORLD_RUNNERS), help=f"comma-separated, from {', '.join(WORLD_RUNNERS)}")
-    bw.add_argument("--detector", default="hue", help="as for lcil eval: the thesis row's, the look axes' rows' and the "
-                    "all row's (every axis: one trained with the shapes, lcil train-detector --shapes SHARE)")
+    bw.add_argument("--detector", default="hue", help="as for lcil eval: the thesis row's and the look axes' rows' "
+                    "(and the all row's, without --all-detector)")
+    bw.add_argument("--all-detector", default=None,
+                    help="the all row's (every axis: the looks and the shapes at once; a detector trained with the shapes, "
+                    "lcil train-detector --shapes SHARE; default --detector)")
     bw.add_argument("--object-detector", default="hue",
                     help="the object axes' rows' (shapes, crowd: the thesis world's looks, which the hue detector reads, "
                     "shapes included; default hue)")

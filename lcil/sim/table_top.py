@@ -221,9 +221,7 @@ class TableTop:
         """The top-down RGB image (or that of the extra camera ``view``), (height, width, 3) uint8."""
         if view is not None and view not in self._view_ids:
             raise ValueError(f"this scene was built without the {view!r} camera (views: {', '.join(self.views) or 'none'})")
-        if self._renderer is None:
-            self._renderer = OffscreenRenderer(self.model, self.camera.height, self.camera.width)
-        return self._renderer.render(self.data, self._cam_id if view is None else self._view_ids[view])
+        return self._ensure_renderer().render(self.data, self._cam_id if view is None else self._view_ids[view])
 
     def depth(self, noise: bool = True) -> np.ndarray:
         """The top camera's depth image (:meth:`render`'s pixels), (height, width) float32
@@ -231,9 +229,7 @@ class TableTop:
         ``noise``: a depth sensor's (:data:`DEPTH_NOISE`, rounded to its millimetre
         steps), drawn afresh on every call from a stream of the scene's seed; off, the
         simulator's exact depth."""
-        if self._renderer is None:
-            self._renderer = OffscreenRenderer(self.model, self.camera.height, self.camera.width)
-        exact = self._renderer.render_depth(self.data, self._cam_id)
+        exact = self._ensure_renderer().render_depth(self.data, self._cam_id)
         if not noise:
             return exact
         if self._depth_noise is None:
@@ -262,13 +258,17 @@ class TableTop:
 
         return not same_camera(self.calibration(), self.table_calibration())
 
+    def _ensure_renderer(self) -> OffscreenRenderer:
+        """The offscreen renderer, made on first use (a scene that is never looked at needs no GL context)."""
+        if self._renderer is None:
+            self._renderer = OffscreenRenderer(self.model, self.camera.height, self.camera.width)
+        return self._renderer
+
     def segmentation(self) -> np.ndarray:
         """What each pixel of :meth:`render` shows, (height, width) int16: scene object i
         as i (cups and bins), distractor k as -2 - k, anything else (table, arm) -1.
         The labels a learned detector trains on: the simulator knows every pixel."""
-        if self._renderer is None:
-            self._renderer = OffscreenRenderer(self.model, self.camera.height, self.camera.width)
-        geoms = self._renderer.segment(self.data, self._cam_id)
+        geoms = self._ensure_renderer().segment(self.data, self._cam_id)
         lookup = np.full(self.model.ngeom + 1, -1, dtype=np.int16)  # index -1 (no geom) -> -1
         entities = [(i, e) for i, e in {**self._cup_entities, **self._bin_entities}.items()]
         entities += [(-2 - k, e) for k, e in enumerate(self._distractors)]

@@ -80,6 +80,29 @@ def test_the_world_sweep_refuses_a_cups_and_bins_detector_for_its_shapes_row(tmp
     assert not (tmp_path / "w").exists()
 
 
+def test_the_all_row_and_the_detector_bench_refuse_a_cups_and_bins_detector(tmp_path):
+    """The all row (every axis: looks and the shapes together) reads through
+    --all-detector (default --detector), which must then know the shapes; so must the detection bench's --learned for its
+    default rows, which end with all. Both say so before any work; the looks row takes it."""
+    det = _cups_and_bins_detector(tmp_path / "det")
+    proc = subprocess.run([LCIL, "bench", "worlds", "--runners", "expert", "--worlds", "looks,all", "--detector", str(det),
+                           "--out", str(tmp_path / "w")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and f"--detector {det} was trained on cups and bins only" in proc.stderr, proc.stderr[-2000:]
+    proc = subprocess.run([LCIL, "bench", "worlds", "--runners", "expert", "--worlds", "looks,all", "--detector", "hue",
+                           "--all-detector", str(det), "--out", str(tmp_path / "w")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and f"--all-detector {det} was trained on cups and bins only" in proc.stderr, proc.stderr[-2000:]
+    assert not (tmp_path / "w").exists()
+    proc = subprocess.run([LCIL, "bench", "detector", "--world", "varied", "--learned", str(det), "--scenes", "2",
+                           "--out", str(tmp_path / "d")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "cups and bins only, and the all row(s) hold the shapes" in proc.stderr, proc.stderr[-2000:]
+    assert not (tmp_path / "d").exists()
+    proc = subprocess.run([LCIL, "bench", "detector", "--world", "varied", "--axis", "looks", "--learned", str(det), "--scenes", "1",
+                           "--out", str(tmp_path / "d")], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = json.loads((tmp_path / "d" / "metrics.json").read_text())["axes"]
+    assert list(rows) == ["thesis", "looks"] and rows["looks"]["hue"]["objects"] > 0
+
+
 def test_the_world_sweep_reads_the_look_rows_and_the_object_rows_through_their_own_detectors(tmp_path):
     """--detector serves the thesis and look rows, --object-detector (the hue detector by
     default) the object rows, in one sweep: a cups-and-bins network need not read the

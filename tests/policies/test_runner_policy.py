@@ -24,10 +24,11 @@ def test_runner_drives_the_policy_through_the_fsm(tiny_checkpoint):
     assert len(outcome.frames) == len(outcome.frame_labels) > 0
 
 
-@pytest.mark.parametrize("axis", ["lighting", "table", "camera", "clutter", "all"])
+@pytest.mark.parametrize("axis", ["lighting", "table", "camera", "clutter", "looks", "all"])
 def test_the_policy_runs_a_command_in_every_look_axis(axis, tiny_checkpoint):
-    """A smoke test: a varied scene of each axis compiles with its look, the runner
-    expands its command and the tiny policy acts in it until the FSM stops."""
+    """A smoke test: a varied scene of each axis (the looks together, and every axis:
+    the shapes and the crowd too) compiles with its look, the runner expands its command
+    and the tiny policy acts in it until the FSM stops."""
     from lcil.evaluation.scenes import command_for
     from lcil.scene.world import WorldConfig
 
