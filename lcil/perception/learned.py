@@ -37,7 +37,7 @@ from lcil.perception.detector import (
     slot_centres,
     too_thin_for_a_bin,
 )
-from lcil.perception.depth import cup_rims, heights, read_graspable, slot_taken
+from lcil.perception.depth import GRASPABLE_TOP, TOP_BAND, TOP_BAND_ABOVE, cup_rims, heights, read_graspable, slot_taken
 from lcil.perception.footprint import size_class, top_face, top_height
 from lcil.scene.objects import (
     BIN_OUTER_HALF,
@@ -267,6 +267,8 @@ class LearnedDetector(CalibratedDetector):
                     cups.append(Detection(obj_type, color, bbox, area, centre, size, yaw, xy))
         if rims is not None:
             cups = self._open_cups(cups, rims, height_map, image, camera)
+        if by_depth:
+            cups += self._missed_solids(cups, bins, height_map, rims, image, camera)
         # a cup inside a bin is the bin's contents, as in the recorded tables
         free = [c for c in cups if not any(cv2.pointPolygonTest(hull, (c.point[0] * w, c.point[1] * h), False) >= 0 for _, hull in bins)]
         # A network that knows only the thesis's classes was trained where every bin is the
@@ -318,6 +320,41 @@ class LearnedDetector(CalibratedDetector):
             centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
             kept.append(Detection("cup", color, bbox, len(rim.pixels), centre, size))
         return kept
+
+    def _missed_solids(self, found: list[Detection], bins: list, height_map: np.ndarray, rims: list, image: np.ndarray,
+                       camera) -> list[Detection]:
+        """Blocks and cylinders the network missed (under a held-out light it calls some
+        background, or part of a bin beside them): every patch of the height map at a
+        graspable's height whose top face reads as a block or a cylinder
+        (:func:`read_graspable`) and that no detection's box holds, in the colour the
+        network's graspable classes favour over it."""
+        h, w = height_map.shape
+        high = ((height_map > GRASPABLE_TOP[0] - TOP_BAND) & (height_map < GRASPABLE_TOP[1] + TOP_BAND_ABOVE)).astype(np.uint8)
+        n, comp = cv2.connectedComponents(high, connectivity=8)
+        added, probabilities = [], None
+        for j in range(1, n):
+            rows, cols = np.nonzero(comp == j)
+            if len(rows) < 20:
+                continue
+            centre = ((cols.mean() + 0.5) / w, (rows.mean() + 0.5) / h)
+            if any(d.bbox[0] <= centre[0] <= d.bbox[2] and d.bbox[1] <= centre[1] <= d.bbox[3] for d in (*found, *added)):
+                continue
+            if any(cv2.pointPolygonTest(hull, (centre[0] * w, centre[1] * h), False) >= 0 for _, hull in bins):
+                continue  # a bin's contents
+            read = read_graspable(height_map, np.stack([cols, rows], axis=1), rims, camera)
+            if read is None or read[0] == "cup":  # cups: their open rims (_open_cups)
+                continue
+            kind, size, face = read
+            if probabilities is None:
+                probabilities = torch.softmax(self.logits(image), 0)
+            by_colour = [float(probabilities[[c for c in GRASPABLE_IDS if decode_class(int(c))[1] == colour]][:, rows, cols].sum())
+                         for colour in COLOR_NAMES]
+            color = COLOR_NAMES[int(np.argmax(by_colour))]
+            bbox = (cols.min() / w, rows.min() / h, (cols.max() + 1) / w, (rows.max() + 1) / h)
+            turns = grasp_turns(kind)
+            added.append(Detection(kind, color, bbox, len(rows), centre, size, face.yaw if turns else None,
+                                   face.centre if turns else None))
+        return added
 
     @staticmethod
     def _next_free_slot(hull, labels, camera, size: str | None, depth=(None, None)):
