@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+import torch
 
 from lcil.perception.depth import DOME, cup_rims, dome, heights, read_graspable
 from lcil.perception.learned import LearnedDetector, NetConfig, PixelNet, class_map
@@ -85,18 +86,22 @@ def test_a_dome_is_told_from_a_flat_top():
     assert dome(np.array([0.06]), np.array([3]), np.array([4])) == 0.0  # one pixel: no middle and rim to compare
 
 
-def _detector(camera, labels):
+def _detector(camera, labels, probabilities=None):
     net = NetConfig(4, 2)
     detector = LearnedDetector(PixelNet(net), net, camera, shapes=True)
     detector.labels = lambda image, m=labels: m
+    if probabilities is not None:  # the logits a network sure of these classes gives
+        one_hot = torch.nn.functional.one_hot(torch.from_numpy(probabilities), net.classes).permute(2, 0, 1).float()
+        detector.logits = lambda image, m=one_hot: 10 * m
     return detector
 
 
-@pytest.mark.parametrize("labels", ["truth", "every graspable a cylinder", "a ball a red block"])
+@pytest.mark.parametrize("labels", ["truth", "every graspable a cylinder", "a ball a red block", "blocks and cylinders missed"])
 def test_the_learned_detector_reads_the_shapes_through_the_depth_image(labels):
     """Given the simulator's labels the detector finds every object with its type and
     size class; given labels that call every graspable a cylinder of its colour (the
-    network's type wrong) or a ball a red block, the depth image still puts each right."""
+    network's type wrong), a ball a red block, or every block and cylinder background
+    (its second choice there their true class), the depth image still puts each right."""
     score, sizes, yaws = DetectionScore(), [], []
     for seed in range(6):
         scene = sample_scene(seed, SceneConfig(world=VARIED), "eval")
@@ -109,7 +114,12 @@ def test_the_learned_detector_reads_the_shapes_through_the_depth_image(labels):
             truth_map = class_map(seg, ids)
             if labels == "a ball a red block":
                 truth_map[seg <= -2] = class_id("block", "red")
-            detector = _detector(sim.calibration(), truth_map)
+            second = None
+            if labels == "blocks and cylinders missed":
+                second = truth_map.copy()
+                solid = np.isin(seg, [i for i, o in enumerate(scene.objects) if o.type in ("block", "cylinder")])
+                truth_map[solid] = 0
+            detector = _detector(sim.calibration(), truth_map, second)
             detections = detector.detect(sim.render(), sim.depth())
             truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i))) for i, o in sim.free_objects()]
             score.add(truth, [(d.class_id, d.bbox, d.point) for d in detections], (sim.camera.height, sim.camera.width))
