@@ -60,7 +60,7 @@ def cmd_bench_detector(args) -> int:
     if args.world == "varied":  # the thesis world, then each axis (or the one asked for)
         axes = None if args.axis is None else (args.axis,)
         try:
-            check_learned_reads(args.learned, world_rows(axes))
+            check_learned_reads(args.learned, world_rows(axes, args.learned))
         except ValueError as e:
             raise UsageError(f"--learned {e}") from None
         result = world_benchmark(args.scenes, Path(args.out), first_seed=args.seed, axes=axes, learned=args.learned,

@@ -159,13 +159,22 @@ def benchmark(scenes: int, out: Path, first_seed: int = 0) -> dict:
 COLOUR_ONLY = "learned, colour only"  # the world benchmark's name for the learned detector without its depth image
 
 
-def world_rows(axes: tuple[str, ...] | None = None) -> dict:
+def world_rows(axes: tuple[str, ...] | None = None, learned=None) -> dict:
     """The world benchmark's rows: the thesis world, then each of ``axes`` (default every
     look axis, the looks together, then every axis at once: the looks, the shapes and the
-    crowd), name -> :class:`lcil.scene.world.WorldConfig`."""
+    crowd; without the all row where ``learned``, a detector's folder, was trained on cups
+    and bins only), name -> :class:`lcil.scene.world.WorldConfig`."""
     from lcil.scene.world import LOOK_AXES, WorldConfig
 
-    return {"thesis": None, **{a: WorldConfig.preset("varied", a) for a in (axes or (*LOOK_AXES, "looks", "all"))}}
+    if axes is None:
+        axes = (*LOOK_AXES, "looks", *(() if learned is not None and not _knows_shapes(learned) else ("all",)))
+    return {"thesis": None, **{a: WorldConfig.preset("varied", a) for a in axes}}
+
+
+def _knows_shapes(learned) -> bool:
+    from lcil.perception.learned import knows_shapes
+
+    return knows_shapes(learned)
 
 
 def check_learned_reads(learned, rows: dict) -> None:
@@ -174,9 +183,7 @@ def check_learned_reads(learned, rows: dict) -> None:
     shaped = [n for n, w in rows.items() if w is not None and w.shapes]
     if learned is None or not shaped:
         return
-    from lcil.perception.learned import knows_shapes
-
-    if not knows_shapes(learned):
+    if not _knows_shapes(learned):
         raise ValueError(f"{learned} was trained on cups and bins only, and the {', '.join(shaped)} row(s) hold the shapes "
                          "axis's objects: train one with `lcil train-detector --shapes SHARE`, or choose other rows (--axis)")
 
@@ -189,7 +196,7 @@ def world_benchmark(scenes: int, out: Path, first_seed: int = 0, axes: tuple[str
     given its folder, the learned one, with the camera's depth image and without it
     (:data:`COLOUR_ONLY`), score the same frames. ``log``: called with a line
     as each row finishes (a 600-scene row takes minutes)."""
-    rows = world_rows(axes)
+    rows = world_rows(axes, learned)
     check_learned_reads(learned, rows)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -82,8 +82,9 @@ def test_the_world_sweep_refuses_a_cups_and_bins_detector_for_its_shapes_row(tmp
 
 def test_the_all_row_and_the_detector_bench_refuse_a_cups_and_bins_detector(tmp_path):
     """The all row (every axis: looks and the shapes together) reads through
-    --all-detector (default --detector), which must then know the shapes; so must the detection bench's --learned for its
-    default rows, which end with all. Both say so before any work; the looks row takes it."""
+    --all-detector (default --detector), which must then know the shapes; so must the
+    detection bench's --learned for it. Both say so before any work; the detection
+    bench's default rows leave the all row out for such a network (the look rows stay)."""
     det = _cups_and_bins_detector(tmp_path / "det")
     proc = subprocess.run([LCIL, "bench", "worlds", "--runners", "expert", "--worlds", "looks,all", "--detector", str(det),
                            "--out", str(tmp_path / "w")], capture_output=True, text=True, timeout=120)
@@ -92,7 +93,7 @@ def test_the_all_row_and_the_detector_bench_refuse_a_cups_and_bins_detector(tmp_
                            "--all-detector", str(det), "--out", str(tmp_path / "w")], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and f"--all-detector {det} was trained on cups and bins only" in proc.stderr, proc.stderr[-2000:]
     assert not (tmp_path / "w").exists()
-    proc = subprocess.run([LCIL, "bench", "detector", "--world", "varied", "--learned", str(det), "--scenes", "2",
+    proc = subprocess.run([LCIL, "bench", "detector", "--world", "varied", "--axis", "all", "--learned", str(det), "--scenes", "2",
                            "--out", str(tmp_path / "d")], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "cups and bins only, and the all row(s) hold the shapes" in proc.stderr, proc.stderr[-2000:]
     assert not (tmp_path / "d").exists()
@@ -101,6 +102,10 @@ def test_the_all_row_and_the_detector_bench_refuse_a_cups_and_bins_detector(tmp_
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = json.loads((tmp_path / "d" / "metrics.json").read_text())["axes"]
     assert list(rows) == ["thesis", "looks"] and rows["looks"]["hue"]["objects"] > 0
+    from lcil.evaluation.detection_bench import world_rows
+
+    assert list(world_rows(None, det)) == ["thesis", "lighting", "table", "camera", "clutter", "looks"]
+    assert list(world_rows(None, None))[-1] == "all"
 
 
 def test_the_world_sweep_reads_the_look_rows_and_the_object_rows_through_their_own_detectors(tmp_path):
