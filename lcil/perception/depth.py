@@ -16,7 +16,8 @@ alone, whatever the light, the table or the colours:
 - a graspable's shape, size and yaw (the shapes axis): its top face is the pixels
   within a centimetre of its highest, measured in metres in that plane with no wall to
   undo; a block's is half as long again as it is wide, a cup's is a ring round an open
-  middle, a cylinder's a disc (:func:`read_graspable`).
+  middle, a cylinder's a disc (:func:`read_graspable`); its box in the image is that
+  model's, whatever part of it the colours show (:func:`model_box`).
 
 Pure numpy / OpenCV: no simulator.
 """
@@ -166,6 +167,8 @@ SIDE_TOLERANCE = 0.008
 # 6 cm ball's top centimetre is as wide as a cylinder's top): the middle half of the
 # face lying this much (metres) above its outer quarter is a dome, no graspable.
 DOME = 0.004
+# The widest any graspable's top face reaches (metres): the largest block's diagonal.
+LARGEST_TOP = max(2 * SHAPES[(t, s)].radius for t in ("cup", "cylinder", "block") for s in SIZES)
 
 
 def read_graspable(height_map: np.ndarray, pixels: np.ndarray, rims: list[Rim], camera) -> tuple[str, str, TopFace] | None:
@@ -177,7 +180,10 @@ def read_graspable(height_map: np.ndarray, pixels: np.ndarray, rims: list[Rim], 
     aspect. None where no top at a graspable's height is there or its face fits no size."""
     pixels = np.asarray(pixels).reshape(-1, 2)
     h, w = height_map.shape
-    pad = 6
+    # The window reaches a whole top face beyond the outline's bounds: a network's outline
+    # under a held-out light covers part of one (a window 6 pixels round half a
+    # cylinder's top cut it to a block's).
+    pad = math.ceil(2 * LARGEST_TOP * pixels_per_metre(camera, GRASPABLE_TOP[1])) + 2
     c0, r0 = max(int(pixels[:, 0].min()) - pad, 0), max(int(pixels[:, 1].min()) - pad, 0)
     c1, r1 = min(int(pixels[:, 0].max()) + pad + 1, w), min(int(pixels[:, 1].max()) + pad + 1, h)
     window = height_map[r0:r1, c0:c1]
@@ -216,6 +222,21 @@ def read_graspable(height_map: np.ndarray, pixels: np.ndarray, rims: list[Rim], 
     if abs(face.long - 2 * max(shape.half_x, shape.half_y)) > SIDE_TOLERANCE or abs(face.short - shape.width) > SIDE_TOLERANCE:
         return None
     return kind, size, face
+
+
+def model_box(kind: str, size: str, face: TopFace, camera) -> tuple[float, float, float, float]:
+    """The image box ([0, 1], x right, y down) of a ``kind`` of ``size`` standing on the
+    table under its top ``face``: the type's outline turned to the face's yaw, set at its
+    centre and projected through ``camera``, as the simulator draws an object's box. The
+    network's outline of a solid under a held-out light covers only part of it; the face
+    the heights give is all of its top, so the box is the whole object's."""
+    c, s = math.cos(face.yaw), math.sin(face.yaw)
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    points = SHAPES[(kind, size)].outline() @ turn.T + np.array([face.centre[0], face.centre[1], 0.0])
+    scale = np.array([camera.width, camera.height], dtype=float)
+    uv = camera.project(points) / scale
+    lo, hi = np.clip(uv.min(axis=0), 0.0, 1.0), np.clip(uv.max(axis=0), 0.0, 1.0)
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
 def dome(values: np.ndarray, cols: np.ndarray, rows: np.ndarray) -> float:

@@ -16,6 +16,7 @@ Pure torch / OpenCV at inference; the simulator only for the training data
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass
@@ -37,8 +38,18 @@ from lcil.perception.detector import (
     slot_centres,
     too_thin_for_a_bin,
 )
-from lcil.perception.depth import GRASPABLE_TOP, TOP_BAND, TOP_BAND_ABOVE, cup_rims, heights, read_graspable, slot_taken
+from lcil.perception.depth import (
+    GRASPABLE_TOP,
+    TOP_BAND,
+    TOP_BAND_ABOVE,
+    cup_rims,
+    heights,
+    model_box,
+    read_graspable,
+    slot_taken,
+)
 from lcil.perception.footprint import size_class, top_face, top_height
+from lcil.scene.object_table import box_centre
 from lcil.scene.objects import (
     BIN_OUTER_HALF,
     COLOR_NAMES,
@@ -68,6 +79,9 @@ CONFIG_FILE = "detector.json"
 SLOT_TAKEN = 0.3
 GRASPABLE_IDS = np.array([c for c in range(1, CLASSES) if decode_class(c)[0] != "bin"])
 CUP_IDS = np.array([c for c in range(1, CLASSES) if decode_class(c)[0] == "cup"])
+# colour -> its graspable classes: a solid the network missed takes the colour they favour
+GRASPABLE_IDS_BY_COLOUR = {colour: np.array([c for c in GRASPABLE_IDS if decode_class(int(c))[1] == colour])
+                           for colour in COLOR_NAMES}
 
 
 def knows_shapes(folder: str | Path) -> bool:
@@ -207,6 +221,8 @@ class LearnedDetector(CalibratedDetector):
         h, w = image.shape[:2]
         camera = self._camera(h, w)
         labels = self.labels(image)
+        # the network's class probabilities, computed only where something was missed
+        probabilities = functools.cache(lambda: torch.softmax(self.logits(image), 0))
         height_map = None if depth is None else heights(depth, camera)
         # The shapes axis with a depth image: what a graspable is, its size and its yaw
         # come from its top face's heights (:func:`read_graspable`), the network says
@@ -255,9 +271,7 @@ class LearnedDetector(CalibratedDetector):
                     if any(math.dist(face.centre, f) < SAME_OBJECT for f in faces):
                         continue  # one object the network split in two classes: read once
                     faces.append(face.centre)
-                    turns = grasp_turns(kind)
-                    cups.append(Detection(kind, color, bbox, area, centre, size, face.yaw if turns else None,
-                                          face.centre if turns else None))
+                    cups.append(_read_from_depth(kind, color, size, face, area, camera))
                     continue
                 # only what is kept is measured, and only where the scene has sizes to tell
                 size, yaw, xy = self._measure(obj_type, points, camera) if self.shapes else (None, None, None)
@@ -266,9 +280,9 @@ class LearnedDetector(CalibratedDetector):
                 else:
                     cups.append(Detection(obj_type, color, bbox, area, centre, size, yaw, xy))
         if rims is not None:
-            cups = self._open_cups(cups, rims, height_map, image, camera)
+            cups = self._open_cups(cups, rims, height_map, probabilities, camera)
         if by_depth:
-            cups += self._missed_solids(cups, bins, height_map, rims, image, camera)
+            cups += self._missed_solids(cups, bins, height_map, rims, probabilities, camera)
         # a cup inside a bin is the bin's contents, as in the recorded tables
         free = [c for c in cups if not any(cv2.pointPolygonTest(hull, (c.point[0] * w, c.point[1] * h), False) >= 0 for _, hull in bins)]
         # A network that knows only the thesis's classes was trained where every bin is the
@@ -290,38 +304,33 @@ class LearnedDetector(CalibratedDetector):
         turns = grasp_turns(obj_type)
         return size_class(obj_type, face), (face.yaw if turns else None), (face.centre if turns else None)
 
-    def _open_cups(self, cups: list[Detection], rims: list, height_map: np.ndarray, image: np.ndarray, camera) -> list[Detection]:
+    def _open_cups(self, cups: list[Detection], rims: list, height_map: np.ndarray, probabilities, camera) -> list[Detection]:
         """The network's graspables with its cups checked against the depth image's open
         rims (:func:`lcil.perception.depth.cup_rims`): a cup whose box holds no rim's centre
         is not open (a distractor of a cup's colour) and goes; a rim no cup's box holds is
         a cup the network missed, in the cup colour its probabilities favour over the rim's
-        silhouette."""
+        silhouette. ``probabilities``: the network's class probabilities, (classes, height,
+        width), computed when first called."""
         h, w = height_map.shape
-
-        def holds(c: Detection, rim) -> bool:
-            x0, y0, x1, y1 = c.bbox[0] * w, c.bbox[1] * h, c.bbox[2] * w, c.bbox[3] * h
-            return x0 <= rim.centre[0] <= x1 and y0 <= rim.centre[1] <= y1
-
-        kept = [c for c in cups if c.type != "cup" or any(holds(c, r) for r in rims)]
-        missed = [r for r in rims if not any(holds(c, r) for c in cups)]  # a block or a cylinder seen there holds it too
-        if not missed:
-            return kept
-        cup_probabilities = torch.softmax(self.logits(image), 0)[torch.from_numpy(CUP_IDS)]
+        size = (w, h)
+        kept = [c for c in cups if c.type != "cup" or any(_holds(c.bbox, r.centre, size) for r in rims)]
+        # a block or a cylinder seen there holds it too
+        missed = [r for r in rims if not any(_holds(c.bbox, r.centre, size) for c in cups)]
         for rim in missed:
             cols, rows = rim.pixels[:, 0], rim.pixels[:, 1]
-            best = int(CUP_IDS[int(cup_probabilities[:, rows, cols].sum(1).argmax())])
+            best = int(CUP_IDS[int(probabilities()[torch.from_numpy(CUP_IDS)][:, rows, cols].sum(1).argmax())])
             _, color = decode_class(best)
-            x0, y0 = int(cols.min()), int(rows.min())
-            bbox = (x0 / w, y0 / h, (int(cols.max()) + 1) / w, (int(rows.max()) + 1) / h)
-            size = None
             if self.shapes:  # its rim's ring in the height map, as every graspable's top face
                 read = read_graspable(height_map, rim.pixels, [rim], camera)
-                size = read[1] if read is not None and read[0] == "cup" else self._measure("cup", rim.pixels, camera)[0]
-            centre = ((bbox[0] + bbox[2]) / 2, (bbox[1] + bbox[3]) / 2)
-            kept.append(Detection("cup", color, bbox, len(rim.pixels), centre, size))
+                if read is not None and read[0] == "cup":
+                    kept.append(_read_from_depth("cup", color, read[1], read[2], len(rim.pixels), camera))
+                    continue
+            bbox = (int(cols.min()) / w, int(rows.min()) / h, (int(cols.max()) + 1) / w, (int(rows.max()) + 1) / h)
+            cup_size = self._measure("cup", rim.pixels, camera)[0] if self.shapes else None
+            kept.append(Detection("cup", color, bbox, len(rim.pixels), box_centre(bbox), cup_size))
         return kept
 
-    def _missed_solids(self, found: list[Detection], bins: list, height_map: np.ndarray, rims: list, image: np.ndarray,
+    def _missed_solids(self, found: list[Detection], bins: list, height_map: np.ndarray, rims: list, probabilities,
                        camera) -> list[Detection]:
         """Blocks and cylinders the network missed (under a held-out light it calls some
         background, or part of a bin beside them): every patch of the height map at a
@@ -331,29 +340,24 @@ class LearnedDetector(CalibratedDetector):
         h, w = height_map.shape
         high = ((height_map > GRASPABLE_TOP[0] - TOP_BAND) & (height_map < GRASPABLE_TOP[1] + TOP_BAND_ABOVE)).astype(np.uint8)
         n, comp = cv2.connectedComponents(high, connectivity=8)
-        added, probabilities = [], None
+        added = []
         for j in range(1, n):
             rows, cols = np.nonzero(comp == j)
             if len(rows) < 20:
                 continue
-            centre = ((cols.mean() + 0.5) / w, (rows.mean() + 0.5) / h)
-            if any(d.bbox[0] <= centre[0] <= d.bbox[2] and d.bbox[1] <= centre[1] <= d.bbox[3] for d in (*found, *added)):
+            centre = (cols.mean() + 0.5, rows.mean() + 0.5)
+            if any(_holds(d.bbox, centre, (w, h)) for d in (*found, *added)):
                 continue
-            if any(cv2.pointPolygonTest(hull, (centre[0] * w, centre[1] * h), False) >= 0 for _, hull in bins):
+            if any(cv2.pointPolygonTest(hull, centre, False) >= 0 for _, hull in bins):
                 continue  # a bin's contents
             read = read_graspable(height_map, np.stack([cols, rows], axis=1), rims, camera)
             if read is None or read[0] == "cup":  # cups: their open rims (_open_cups)
                 continue
             kind, size, face = read
-            if probabilities is None:
-                probabilities = torch.softmax(self.logits(image), 0)
-            by_colour = [float(probabilities[[c for c in GRASPABLE_IDS if decode_class(int(c))[1] == colour]][:, rows, cols].sum())
+            by_colour = [float(probabilities()[torch.from_numpy(GRASPABLE_IDS_BY_COLOUR[colour])][:, rows, cols].sum())
                          for colour in COLOR_NAMES]
             color = COLOR_NAMES[int(np.argmax(by_colour))]
-            bbox = (cols.min() / w, rows.min() / h, (cols.max() + 1) / w, (rows.max() + 1) / h)
-            turns = grasp_turns(kind)
-            added.append(Detection(kind, color, bbox, len(rows), centre, size, face.yaw if turns else None,
-                                   face.centre if turns else None))
+            added.append(_read_from_depth(kind, color, size, face, len(rows), camera))
         return added
 
     @staticmethod
@@ -375,3 +379,21 @@ class LearnedDetector(CalibratedDetector):
             patch = disc(labels, p, radius)
             free.append(patch.size > 0 and np.isin(patch, GRASPABLE_IDS).mean() < SLOT_TAKEN)
         return nearest_free(floor, slots, free, camera)
+
+
+def _read_from_depth(kind: str, color: str, size: str, face, pixels: int, camera) -> Detection:
+    """A graspable whose type, size and top face the depth image gave
+    (:func:`read_graspable`): boxed as its model stands there (:func:`model_box`), the
+    box's centre its point, and a block's yaw and face centre for its grasp."""
+    bbox = model_box(kind, size, face, camera)
+    turns = grasp_turns(kind)
+    return Detection(kind, color, bbox, pixels, box_centre(bbox), size, face.yaw if turns else None,
+                     face.centre if turns else None)
+
+
+def _holds(bbox: tuple[float, float, float, float], point: tuple[float, float], size: tuple[int, int]) -> bool:
+    """Whether a normalised box holds a (column, row) pixel point of a ``size`` = (width,
+    height) image."""
+    x, y = point[0] / size[0], point[1] / size[1]
+    return bbox[0] <= x <= bbox[2] and bbox[1] <= y <= bbox[3]
+

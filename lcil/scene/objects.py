@@ -11,6 +11,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+import numpy as np
+
 # RGB in [0, 1]. Hues are spread around the colour wheel (red 0, orange 30, yellow 55,
 # green 130, blue 225, purple 280 degrees) so colour segmentation can tell them apart
 # under the scene's flat lighting.
@@ -106,6 +108,18 @@ class Shape:
     def slot_offset(self) -> float:
         """A bin's slot centres at (+-o, +-o) in its frame."""
         return self.inner_half / 2
+
+    def outline(self) -> np.ndarray:
+        """Points on its outer surface in its body frame, (N, 3), for bounding boxes: a
+        round object's foot and rim circles, a block's or a bin's eight corners."""
+        if self.round:
+            a = np.linspace(0, 2 * math.pi, 24, endpoint=False)
+            ring = np.stack([self.half_x * np.cos(a), self.half_x * np.sin(a)], axis=1)
+            return np.concatenate(
+                [np.column_stack([ring, np.zeros(len(a))]), np.column_stack([ring, np.full(len(a), self.height)])]
+            )
+        hx, hy = self.half_x, self.half_y
+        return np.array([[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, self.height)])
 
 
 SHAPES: dict[tuple[str, str], Shape] = {

@@ -334,7 +334,7 @@ class TableTop:
     def project_bbox(self, shape: Shape, pos: np.ndarray, xmat: np.ndarray, table_frame: bool = False) -> np.ndarray:
         """Tight box around the outline of an object of ``shape``, projected and normalised
         to [0, 1] (in the table's frame with ``table_frame``, as :meth:`project`)."""
-        points = _outline(shape) @ xmat.T + pos
+        points = shape.outline() @ xmat.T + pos
         pix = self.project(points, table_frame)
         size = np.array([self.camera.width, self.camera.height], dtype=float)
         lo = np.clip(pix.min(axis=0) / size, 0.0, 1.0)
@@ -438,16 +438,3 @@ class TableTop:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-def _outline(shape: Shape) -> np.ndarray:
-    """Points on an object's outer surface in its body frame, for bounding boxes: a round
-    object's foot and rim circles, a block's or a bin's eight corners."""
-    if shape.round:
-        a = np.linspace(0, 2 * math.pi, 24, endpoint=False)
-        ring = np.stack([shape.half_x * np.cos(a), shape.half_x * np.sin(a)], axis=1)
-        return np.concatenate(
-            [np.column_stack([ring, np.zeros(len(a))]), np.column_stack([ring, np.full(len(a), shape.height)])]
-        )
-    hx, hy = shape.half_x, shape.half_y
-    return np.array([[sx * hx, sy * hy, z] for sx in (-1, 1) for sy in (-1, 1) for z in (0.0, shape.height)])

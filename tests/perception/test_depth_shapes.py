@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 import torch
 
-from lcil.perception.depth import DOME, cup_rims, dome, heights, read_graspable
+from lcil.perception.depth import DOME, cup_rims, dome, heights, model_box, read_graspable
+from lcil.perception.footprint import TopFace
 from lcil.perception.learned import LearnedDetector, NetConfig, PixelNet, class_map
-from lcil.perception.scoring import DetectionScore
+from lcil.perception.scoring import DetectionScore, iou
 from lcil.scene.objects import GRASPABLE_TYPES, class_id
 from lcil.scene.sampler import SceneConfig, sample_scene
 from lcil.scene.world import WorldConfig
@@ -96,13 +97,48 @@ def _detector(camera, labels, probabilities=None):
     return detector
 
 
-@pytest.mark.parametrize("labels", ["truth", "every graspable a cylinder", "a ball a red block", "blocks and cylinders missed"])
+def test_a_graspables_model_box_is_the_simulators_box():
+    """The box :func:`model_box` draws for an object's type, size and pose is the one the
+    simulator's ground truth gives (the same outline, projected through the calibration),
+    at any yaw and under the moved cameras of the varied world."""
+    checked = 0
+    for seed in range(4):
+        scene = sample_scene(seed, SceneConfig(world=VARIED), "eval")
+        sim = TableTop(scene)
+        try:
+            camera = sim.calibration()
+            for o in sim.objects():
+                if not o.spec.graspable:
+                    continue
+                face = TopFace((float(o.position[0]), float(o.position[1])), 0.0, 0.0, o.spec.yaw)
+                assert np.allclose(model_box(o.spec.type, o.spec.size, face, camera), o.bbox, atol=2e-3), (seed, o.spec)
+                checked += 1
+        finally:
+            sim.close()
+    assert checked >= 20
+
+
+def _half_hidden(truth_map: np.ndarray, seg: np.ndarray, objects) -> np.ndarray:
+    """The label map with each block and cylinder's far half (the rows below its middle)
+    called background: the network's partial outline of a solid under a held-out light."""
+    out = truth_map.copy()
+    for i, o in enumerate(objects):
+        if o.type in ("block", "cylinder"):
+            rows, cols = np.nonzero(seg == i)
+            lower = rows > np.median(rows)
+            out[rows[lower], cols[lower]] = 0
+    return out
+
+
+@pytest.mark.parametrize("labels", ["truth", "every graspable a cylinder", "a ball a red block", "blocks and cylinders missed",
+                                    "half of each block and cylinder missed"])
 def test_the_learned_detector_reads_the_shapes_through_the_depth_image(labels):
     """Given the simulator's labels the detector finds every object with its type and
     size class; given labels that call every graspable a cylinder of its colour (the
-    network's type wrong), a ball a red block, or every block and cylinder background
-    (its second choice there their true class), the depth image still puts each right."""
-    score, sizes, yaws = DetectionScore(), [], []
+    network's type wrong), a ball a red block, every block and cylinder background (its
+    second choice there their true class), or half of each, the depth image still puts
+    each right, boxed whole."""
+    score, sizes, yaws, overlaps = DetectionScore(), [], [], []
     for seed in range(6):
         scene = sample_scene(seed, SceneConfig(world=VARIED), "eval")
         sim = TableTop(scene)
@@ -119,6 +155,9 @@ def test_the_learned_detector_reads_the_shapes_through_the_depth_image(labels):
                 second = truth_map.copy()
                 solid = np.isin(seg, [i for i, o in enumerate(scene.objects) if o.type in ("block", "cylinder")])
                 truth_map[solid] = 0
+            if labels == "half of each block and cylinder missed":
+                second = truth_map.copy()
+                truth_map = _half_hidden(truth_map, seg, scene.objects)
             detector = _detector(sim.calibration(), truth_map, second)
             detections = detector.detect(sim.render(), sim.depth())
             truth = [(o.spec.class_id, tuple(o.bbox), tuple(sim.action_point(i))) for i, o in sim.free_objects()]
@@ -130,10 +169,12 @@ def test_the_learned_detector_reads_the_shapes_through_the_depth_image(labels):
                          and abs((d.bbox[1] + d.bbox[3]) / 2 - (o.bbox[1] + o.bbox[3]) / 2) < 0.03]
                 assert match, (seed, spec)
                 sizes.append(match[0].size == spec.size)
+                overlaps.append(iou(match[0].bbox, tuple(o.bbox)))
                 if spec.type == "block":
                     yaws.append(_yaw_error_deg(match[0].yaw, spec.yaw, math.pi))
         finally:
             sim.close()
     assert score.accuracy == 1.0 and score.false_positives == 0, score.confusion
     assert all(sizes) and len(sizes) >= 25
+    assert min(overlaps) > 0.8, sorted(overlaps)[:5]
     assert yaws and max(yaws) < 6.0

@@ -9,7 +9,7 @@ from lcil.scene.sampler import SceneConfig, sample_scene
 from lcil.scene.world import CAMERA_BOUNDS, LOOK_AXES, CameraJitter, WorldConfig
 from lcil.sim.camera import scene_camera, top_camera
 from lcil.sim.entities import TableArena
-from lcil.sim.table_top import CameraConfig, TableTop, _outline
+from lcil.sim.table_top import CameraConfig, TableTop
 from lcil.sim.world import apply_world
 
 SMALL = CameraConfig(96, 128)
@@ -81,7 +81,7 @@ def test_every_object_stays_in_view_of_the_moved_camera():
         assert workspace_in_view(scene.world.camera)
         cal = scene_camera(240, 320, scene.world)
         outlines = np.concatenate([
-            _outline(o.shape) @ np.array([[np.cos(o.yaw), -np.sin(o.yaw), 0], [np.sin(o.yaw), np.cos(o.yaw), 0], [0, 0, 1]]).T
+            o.shape.outline() @ np.array([[np.cos(o.yaw), -np.sin(o.yaw), 0], [np.sin(o.yaw), np.cos(o.yaw), 0], [0, 0, 1]]).T
             + [o.x, o.y, 0.0]
             for o in scene.objects
         ])
