@@ -318,7 +318,7 @@ class LearnedDetector(CalibratedDetector):
         missed = [r for r in rims if not any(_holds(c.bbox, r.centre, size) for c in cups)]
         for rim in missed:
             cols, rows = rim.pixels[:, 0], rim.pixels[:, 1]
-            best = int(CUP_IDS[int(probabilities()[torch.from_numpy(CUP_IDS)][:, rows, cols].sum(1).argmax())])
+            best = int(CUP_IDS[int(probabilities()[:, rows, cols][torch.from_numpy(CUP_IDS)].sum(1).argmax())])
             _, color = decode_class(best)
             if self.shapes:  # its rim's ring in the height map, as every graspable's top face
                 read = read_graspable(height_map, rim.pixels, [rim], camera)
@@ -354,8 +354,8 @@ class LearnedDetector(CalibratedDetector):
             if read is None or read[0] == "cup":  # cups: their open rims (_open_cups)
                 continue
             kind, size, face = read
-            by_colour = [float(probabilities()[torch.from_numpy(GRASPABLE_IDS_BY_COLOUR[colour])][:, rows, cols].sum())
-                         for colour in COLOR_NAMES]
+            under = probabilities()[:, rows, cols]  # the patch's pixels only, not the whole image per colour
+            by_colour = [float(under[torch.from_numpy(GRASPABLE_IDS_BY_COLOUR[colour])].sum()) for colour in COLOR_NAMES]
             color = COLOR_NAMES[int(np.argmax(by_colour))]
             added.append(_read_from_depth(kind, color, size, face, len(rows), camera))
         return added
@@ -396,4 +396,3 @@ def _holds(bbox: tuple[float, float, float, float], point: tuple[float, float], 
     height) image."""
     x, y = point[0] / size[0], point[1] / size[1]
     return bbox[0] <= x <= bbox[2] and bbox[1] <= y <= bbox[3]
-
