@@ -3,7 +3,7 @@
 1. The dataset (``datasets/lcil/pick_place``) gets recorded up to the recipe's
    episode count if it holds fewer (by the command line, which owns the recorder).
 2. A training copy is made with LeRobot's ``modify_features``: only the columns the
-   policy reads, plus the action window as one row (``lcil.action_window``). The
+   policy reads, plus the action window as one flat row (``lcil.action_window``). The
    policy reads the object table, not pixels, and LeRobot's reader would decode a
    video frame for every sample anyway (23 ms a sample with the video); a delta
    window over ``action`` makes the reader format every column of 16 rows (2.4 ms a
@@ -121,7 +121,7 @@ ACTION_WINDOW = "lcil.action_window"
 ACTION_WINDOW_PAD = "lcil.action_window_is_pad"
 KEY_ACTION = "lcil.key_action"
 KEY_PHASE = "lcil.key_phase"
-COPY_FORMAT = 4  # bump when the copy's content changes, so old copies are rebuilt
+COPY_FORMAT = 5  # bump when the copy's content changes, so old copies are rebuilt
 KEY_GRIPPER_CHANGE = 0.01  # m: the gripper command has left its first value: a grasp or a release begins
 
 
@@ -170,8 +170,15 @@ def action_windows(actions: np.ndarray, episodes: np.ndarray, horizon: int) -> t
     return actions[np.minimum(wanted, last[:, None])], wanted > last[:, None]
 
 
-def training_copy(root: Path, horizon: int) -> Path:
-    """``<root>_train``: the policy's columns plus the action window; rebuilt when the dataset changed."""
+def training_copy(root: Path, horizon: int, key_columns: bool = False) -> Path:
+    """``<root>_train``: the policy's columns plus the action window; rebuilt when the dataset changed.
+
+    The window is one flat row of ``horizon * D`` numbers, which the policy reshapes:
+    ``datasets`` formats a 2-D column through its Array2D extension type, which took 44 %
+    of a sample's read (3.06 -> 1.71 ms a sample flat, 2 busy cores). The key-action
+    columns, which only ``key_weight > 0`` reads, are written where ``key_columns`` asks
+    (another 9 % of a read).
+    """
     import pyarrow.parquet as pq
     from lerobot.datasets.dataset_tools import modify_features
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -179,7 +186,10 @@ def training_copy(root: Path, horizon: int) -> Path:
     copy = root.with_name(root.name + "_train")
     stamp = copy / "meta" / "lcil_source.json"
     info = json.loads((root / "meta" / "info.json").read_text())
-    source = {"episodes": info["total_episodes"], "frames": info["total_frames"], "horizon": horizon, "format": COPY_FORMAT}
+    source = {
+        "episodes": info["total_episodes"], "frames": info["total_frames"], "horizon": horizon,
+        "key_columns": key_columns, "format": COPY_FORMAT,
+    }
     if stamp.is_file() and json.loads(stamp.read_text()) == source:
         return copy
     missing = [c for c in (*POLICY_COLUMNS, *INDEX_COLUMNS) if c not in info["features"]]
@@ -202,17 +212,19 @@ def training_copy(root: Path, horizon: int) -> Path:
     # A window stops at its sub-task's end: in a command episode the next sub-task follows.
     segments = np.concatenate([[0], np.cumsum((np.diff(episodes) != 0) | (np.diff(subtasks) != 0))])
     window, pad = action_windows(actions, segments, horizon)
-    keys, key_phase = key_actions(actions, phases, steps, segments)
     dim = actions.shape[1]
+    added = {
+        ACTION_WINDOW: (window.reshape(len(window), horizon * dim), {"dtype": "float32", "shape": [horizon * dim], "names": None}),
+        ACTION_WINDOW_PAD: (pad, {"dtype": "bool", "shape": [horizon], "names": None}),
+    }
+    if key_columns:
+        keys, key_phase = key_actions(actions, phases, steps, segments)
+        added[KEY_ACTION] = (keys, {"dtype": "float32", "shape": [dim], "names": None})
+        added[KEY_PHASE] = (key_phase[:, None], {"dtype": "float32", "shape": [1], "names": None})
     repo = f"{root.parent.name}/{root.name}"
     modify_features(
         LeRobotDataset(repo, root=root, video_backend="pyav"),
-        add_features={
-            ACTION_WINDOW: (window, {"dtype": "float32", "shape": [horizon, dim], "names": None}),
-            ACTION_WINDOW_PAD: (pad, {"dtype": "bool", "shape": [horizon], "names": None}),
-            KEY_ACTION: (keys, {"dtype": "float32", "shape": [dim], "names": None}),
-            KEY_PHASE: (key_phase[:, None], {"dtype": "float32", "shape": [1], "names": None}),
-        },
+        add_features=added,
         remove_features=[k for k in info["features"] if k not in (*POLICY_COLUMNS, *COMMAND_COLUMNS, *INDEX_COLUMNS)],
         output_dir=copy,
         repo_id=f"{repo}_train",
@@ -237,7 +249,7 @@ def train(recipe: Recipe, dataset: Path = DATASET, output: Path = OUTPUT, device
         raise TrainError(f"--episodes must be positive; got {recipe.episodes}")
     if have < recipe.episodes:
         raise TrainError(f"{dataset} holds {have} episodes, fewer than the {recipe.episodes} to train on")
-    copy = training_copy(dataset, recipe.horizon)
+    copy = training_copy(dataset, recipe.horizon, key_columns=recipe.key_weight > 0)
     args = recipe.lerobot_args(copy, f"{dataset.parent.name}/{copy.name}", output, device)
     if recipe.episodes < have:  # the first N, e.g. for a learning curve
         args.append(f"--dataset.episodes=[{','.join(map(str, range(recipe.episodes)))}]")

@@ -110,9 +110,10 @@ class LcilConfig(PreTrainedConfig):
     horizon: int = 16
     # Where training reads that window. "delta": LeRobot's delta timestamps over
     # `action` (any lcil dataset). "column": the `lcil.action_window` columns of one
-    # row. The same numbers either way, but LeRobot's reader formats every column of
-    # each of the 16 rows it fetches for a delta window: 2.4 ms a sample against
-    # 0.2 ms for one row (measured on 2 cores), which made training loader-bound.
+    # row (the window flat, horizon x action dim numbers, or 2-D). The same numbers
+    # either way, but LeRobot's reader formats every column of each of the 16 rows it
+    # fetches for a delta window: 2.4 ms a sample against 0.2 ms for one row
+    # (measured on 2 cores), which made training loader-bound.
     action_window: str = "delta"
 
     # Training only: Gaussian noise (in normalised units: 0.005-0.03 rad a joint)

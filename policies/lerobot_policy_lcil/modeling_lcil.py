@@ -329,7 +329,14 @@ class LcilPolicy(PreTrainedPolicy):
         if c.action_window == "delta":
             return _require(batch, ACTION, (c.horizon, self.state_dim)), _require(batch, "action_is_pad", (c.horizon,))
         device = batch[OBS_STATE].device
-        window = _require(batch, ACTION_WINDOW, (c.horizon, self.state_dim)).to(device)
+        window, shape = _require(batch, ACTION_WINDOW), (c.horizon, self.state_dim)
+        if window.dim() == 2 and window.shape[-1] == c.horizon * self.state_dim:  # the copy's flat row
+            window = window.view(-1, *shape)
+        if tuple(window.shape[-2:]) != shape:
+            raise MalformedBatchError(
+                f"'{ACTION_WINDOW}' must be (B, {shape[0] * shape[1]}) or end in shape {shape}; got {tuple(window.shape)}"
+            )
+        window = window.to(device)
         pad = _require(batch, ACTION_WINDOW_PAD, (c.horizon,)).to(device).bool()
         return self._normalised_action(window, "action_window='column'"), pad
 

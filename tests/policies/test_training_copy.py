@@ -42,6 +42,17 @@ def copy(tiny_dataset):
     return training_copy(tiny_dataset, horizon=16)
 
 
+@pytest.fixture(scope="module")
+def keyed_copy(tiny_dataset):
+    """A copy with the key-action columns (``key_weight > 0``), of a second folder: a
+    dataset has one copy, rebuilt when what it holds changes."""
+    other = tiny_dataset.with_name("tiny_keyed")
+    shutil.copytree(tiny_dataset, other)
+    yield training_copy(other, horizon=16, key_columns=True)
+    shutil.rmtree(other)
+    shutil.rmtree(other.with_name("tiny_keyed_train"), ignore_errors=True)
+
+
 def test_a_window_repeats_the_episodes_last_action_and_marks_it_as_padding():
     actions = np.arange(7, dtype=np.float32)[:, None] * np.array([1.0, 10.0], dtype=np.float32)
     episodes = np.array([0, 0, 0, 1, 1, 2, 2])  # the last two frames: one more episode
@@ -74,7 +85,7 @@ def test_every_frame_carries_its_sub_tasks_key_action_and_phase():
     np.testing.assert_allclose(key_phase, [1.25] * 5 + [1.0] * 5 + [1.5] * 3)  # phi*_k + dphi*
 
 
-def test_the_copy_holds_what_lerobots_delta_window_reads_for_every_frame(tiny_dataset, copy):
+def test_the_copy_holds_what_lerobots_delta_window_reads_for_every_frame(tiny_dataset, copy, keyed_copy):
     delta = LeRobotDataset(
         "lcil/tiny", root=tiny_dataset, delta_timestamps={"action": [k / 10 for k in range(16)]}, video_backend="pyav"
     )
@@ -82,11 +93,13 @@ def test_the_copy_holds_what_lerobots_delta_window_reads_for_every_frame(tiny_da
     assert len(rows) == len(delta) > 0
     for i in range(len(delta)):
         a, b = delta[i], rows[i]
-        assert torch.equal(a["action"], b[ACTION_WINDOW]), i
+        assert b[ACTION_WINDOW].shape == (16 * a["action"].shape[1],)  # one flat row, step after step
+        assert torch.equal(a["action"], b[ACTION_WINDOW].view(16, -1)), i
         assert torch.equal(a["action_is_pad"], b[ACTION_WINDOW_PAD]), i
         assert torch.equal(a["observation.state"], b["observation.state"]) and a["task"] == b["task"]
     assert bool(rows[len(rows) - 1][ACTION_WINDOW_PAD][1:].all())  # the last frame's window is all padding
     # Each frame's key action is its episode's first gripper move, at that action's phase.
+    rows = LeRobotDataset("lcil/tiny_keyed_train", root=keyed_copy, video_backend="pyav")
     for e in range(rows.meta.total_episodes):
         ep = rows.meta.episodes[e]
         frames = [rows[i] for i in range(ep["dataset_from_index"], ep["dataset_to_index"])]
@@ -97,11 +110,13 @@ def test_the_copy_holds_what_lerobots_delta_window_reads_for_every_frame(tiny_da
             assert float(f[KEY_PHASE]) == pytest.approx(float(frames[k]["lcil.phase"]) + float(frames[k]["lcil.phase_step"]))
 
 
-def test_the_copy_keeps_only_the_policys_columns_and_leaves_the_recording_alone(tiny_dataset, copy):
+def test_the_copy_keeps_only_the_policys_columns_and_leaves_the_recording_alone(tiny_dataset, copy, keyed_copy):
     recorded = json.loads((tiny_dataset / "meta" / "info.json").read_text())["features"]
     kept = json.loads((copy / "meta" / "info.json").read_text())["features"]
-    assert set(kept) == {*POLICY_COLUMNS, *INDEX_COLUMNS, ACTION_WINDOW, ACTION_WINDOW_PAD, KEY_ACTION, KEY_PHASE}
-    assert kept[ACTION_WINDOW]["shape"] == [16, recorded["action"]["shape"][0]]
+    assert set(kept) == {*POLICY_COLUMNS, *INDEX_COLUMNS, ACTION_WINDOW, ACTION_WINDOW_PAD}
+    assert kept[ACTION_WINDOW]["shape"] == [16 * recorded["action"]["shape"][0]]
+    keyed = json.loads((keyed_copy / "meta" / "info.json").read_text())["features"]
+    assert set(keyed) == {*kept, KEY_ACTION, KEY_PHASE}
     assert "observation.images.top" in recorded and ACTION_WINDOW not in recorded
     assert not (copy / "videos").exists()
 
@@ -115,10 +130,13 @@ def test_the_copy_is_rebuilt_only_when_the_dataset_or_the_window_changes(tiny_da
     try:
         short = training_copy(other, horizon=4)
         info = json.loads((short / "meta" / "info.json").read_text())
-        assert info["features"][ACTION_WINDOW]["shape"][0] == 4
+        dim = info["features"]["action"]["shape"][0]
+        assert info["features"][ACTION_WINDOW]["shape"] == [4 * dim] and KEY_ACTION not in info["features"]
         assert json.loads((short / "meta" / "lcil_source.json").read_text())["horizon"] == 4
         training_copy(other, horizon=6)  # a new window width: the same folder, rebuilt
-        assert json.loads((short / "meta" / "info.json").read_text())["features"][ACTION_WINDOW]["shape"][0] == 6
+        assert json.loads((short / "meta" / "info.json").read_text())["features"][ACTION_WINDOW]["shape"] == [6 * dim]
+        training_copy(other, horizon=6, key_columns=True)  # the key columns asked for: rebuilt with them
+        assert KEY_ACTION in json.loads((short / "meta" / "info.json").read_text())["features"]
     finally:
         shutil.rmtree(other)
         shutil.rmtree(other.with_name("tiny_h4_train"), ignore_errors=True)
@@ -146,20 +164,21 @@ def test_the_policy_scores_a_batch_the_same_from_either_window(tiny_dataset, cop
         assert by_column[1][key] == pytest.approx(value, rel=1e-5, abs=1e-7), key
 
 
-def test_the_key_loss_scores_the_primitive_at_the_key_phase(tiny_dataset, copy):
+def test_the_key_loss_scores_the_primitive_at_the_key_phase(tiny_dataset, copy, keyed_copy):
     indices = [0, 5, 17, 40, 63]
-    plain = _loss(copy, "lcil/tiny_train", indices, action_window="column")
-    keyed = _loss(copy, "lcil/tiny_train", indices, action_window="column", key_weight=5.0)
+    copy = keyed_copy
+    plain = _loss(copy, "lcil/tiny_keyed_train", indices, action_window="column")
+    keyed = _loss(copy, "lcil/tiny_keyed_train", indices, action_window="column", key_weight=5.0)
     assert plain[1]["loss_key"] == 0.0 and keyed[1]["loss_key"] > 0.0
     assert keyed[0] == pytest.approx(plain[0] + 5.0 * keyed[1]["loss_key"], rel=1e-5)
     # By hand: the primitive planned from each frame, at its key phase, against its key action.
     register_third_party_plugins()
     torch.manual_seed(0)
-    meta = LeRobotDatasetMetadata("lcil/tiny_train", root=copy)
+    meta = LeRobotDatasetMetadata("lcil/tiny_keyed_train", root=copy)
     cfg = make_policy_config("lcil", device="cpu", action_window="column", key_weight=5.0)
     policy = make_policy(cfg, ds_meta=meta)
     pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
-    ds = LeRobotDataset("lcil/tiny_train", root=copy, video_backend="pyav")
+    ds = LeRobotDataset("lcil/tiny_keyed_train", root=copy, video_backend="pyav")
     batch = pre(torch.utils.data.default_collate([ds[i] for i in indices]))
     policy.eval()  # no state noise: the plan from the recorded state
     planned = policy.planned_actions(batch, batch[KEY_PHASE].view(-1, 1))[:, 0]
@@ -168,6 +187,8 @@ def test_the_key_loss_scores_the_primitive_at_the_key_phase(tiny_dataset, copy):
         assert policy.forward(batch)[1]["loss_key"] == pytest.approx(torch.mean((planned - key) ** 2).item(), rel=1e-5)
     with pytest.raises(MalformedBatchError, match="lcil.key_action"):
         _loss(tiny_dataset, "lcil/tiny", indices, key_weight=5.0)  # the recording has no key columns
+    with pytest.raises(MalformedBatchError, match="lcil.key_action"):
+        _loss(tiny_dataset.with_name("tiny_train"), "lcil/tiny_train", indices, action_window="column", key_weight=5.0)
     with pytest.raises(ValueError, match="key_weight"):
         make_policy_config("lcil", key_weight=-1.0)
 
