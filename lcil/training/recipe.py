@@ -3,11 +3,11 @@
 1. The dataset (``datasets/lcil/pick_place``) gets recorded up to the recipe's
    episode count if it holds fewer (by the command line, which owns the recorder).
 2. A training copy is made with LeRobot's ``modify_features``: only the columns the
-   policy reads, plus the action window as one flat row (``lcil.action_window``). The
-   policy reads the object table, not pixels, and LeRobot's reader would decode a
-   video frame for every sample anyway (23 ms a sample with the video); a delta
-   window over ``action`` makes the reader format every column of 16 rows (2.4 ms a
-   sample), where one row of the copy takes 0.2 ms. Measured on 2 cores.
+   policy reads, its labels and the action window side by side in one float row
+   (``lcil.labels``). The policy reads the object table, not pixels, and LeRobot's
+   reader would decode a video frame for every sample anyway (23 ms a sample with the
+   video); a delta window over ``action`` makes the reader format every column of 16
+   rows (2.4 ms a sample), where one row of the copy takes 0.2 ms. Measured on 2 cores.
 3. ``lerobot-train --policy.type=lcil --policy.action_window=column`` runs on the copy
    with the recipe below.
 """
@@ -102,17 +102,12 @@ def episodes_in(root: Path) -> int:
 
 
 # What the policy reads (the plug-in's names, repeated: lcil does not import the
-# plug-in); everything else, the video first, stays out of the training copy.
-POLICY_COLUMNS = (
-    "observation.state",
-    "observation.environment_state",
-    "action",
-    "lcil.target_slot",
-    "lcil.target_mask",
-    "lcil.phase",
-    "lcil.phase_step",
-    "lcil.start_state",
-)
+# plug-in); everything else, the video first, stays out of the training copy. The
+# first three stay columns (LeRobot's normaliser reads them); the labels go into the
+# copy's one label row.
+KEPT_COLUMNS = ("observation.state", "observation.environment_state", "action")
+RECORDED_LABELS = ("lcil.target_slot", "lcil.target_mask", "lcil.phase", "lcil.phase_step", "lcil.start_state")
+POLICY_COLUMNS = (*KEPT_COLUMNS, *RECORDED_LABELS)
 # Command episodes' columns (`lcil record --episode command`): the sub-task the policy
 # acts on, where `task` is the whole command; kept where the dataset has them.
 COMMAND_COLUMNS = ("lcil.subtask", "lcil.subtask_start")
@@ -121,7 +116,11 @@ ACTION_WINDOW = "lcil.action_window"
 ACTION_WINDOW_PAD = "lcil.action_window_is_pad"
 KEY_ACTION = "lcil.key_action"
 KEY_PHASE = "lcil.key_phase"
-COPY_FORMAT = 5  # bump when the copy's content changes, so old copies are rebuilt
+# The copy's one label row, named element by element ("lcil.phase[0]"), which the
+# policy splits back by those names: the recorded labels above, then the window, its
+# padding and (where asked) the key action.
+LABELS = "lcil.labels"
+COPY_FORMAT = 6  # bump when the copy's content changes, so old copies are rebuilt
 KEY_GRIPPER_CHANGE = 0.01  # m: the gripper command has left its first value: a grasp or a release begins
 
 
@@ -170,14 +169,30 @@ def action_windows(actions: np.ndarray, episodes: np.ndarray, horizon: int) -> t
     return actions[np.minimum(wanted, last[:, None])], wanted > last[:, None]
 
 
-def training_copy(root: Path, horizon: int, key_columns: bool = False) -> Path:
-    """``<root>_train``: the policy's columns plus the action window; rebuilt when the dataset changed.
+def _column(table, name: str) -> np.ndarray:
+    """A parquet column as (rows,) or (rows, width) numbers."""
+    col = table.column(name)
+    values = col.to_numpy(zero_copy_only=False)
+    return np.stack(values) if len(values) and isinstance(values[0], np.ndarray) else np.asarray(values)
 
-    The window is one flat row of ``horizon * D`` numbers, which the policy reshapes:
-    ``datasets`` formats a 2-D column through its Array2D extension type, which took 44 %
-    of a sample's read (3.06 -> 1.71 ms a sample flat, 2 busy cores). The key-action
-    columns, which only ``key_weight > 0`` reads, are written where ``key_columns`` asks
-    (another 9 % of a read).
+
+def label_row(labels: dict[str, np.ndarray]) -> tuple[np.ndarray, list[str]]:
+    """The labels side by side, (N, width) float32, and each element's name ("label[i]")."""
+    parts = [np.asarray(v, dtype=np.float32).reshape(len(v), -1) for v in labels.values()]
+    names = [f"{key}[{i}]" for key, part in zip(labels, parts) for i in range(part.shape[1])]
+    return np.concatenate(parts, axis=1), names
+
+
+def training_copy(root: Path, horizon: int, key_columns: bool = False) -> Path:
+    """``<root>_train``: the policy's columns and its labels in one row; rebuilt when the dataset changed.
+
+    ``datasets`` reads a row column by column (a list per column, then a tensor per
+    column), so the labels, the window and its padding are one float row
+    (``lcil.labels``, the window flat, ``horizon * D`` numbers, which the policy
+    reshapes): 15 columns became 9, and a row's read in ``datasets`` 0.59 -> 0.42 ms (one
+    quiet core). A 2-D window column had cost another 44 % (its Array2D extension
+    type). The key action, which only ``key_weight > 0`` reads, is added where
+    ``key_columns`` asks.
     """
     import pyarrow.parquet as pq
     from lerobot.datasets.dataset_tools import modify_features
@@ -199,33 +214,29 @@ def training_copy(root: Path, horizon: int, key_columns: bool = False) -> Path:
         shutil.rmtree(copy)
     # The window in the order modify_features writes rows: data files sorted by path.
     files = sorted((root / "data").glob("*/*.parquet"))
-    has_subtasks = "lcil.subtask_index" in info["features"]
-    columns = ["action", "lcil.phase", "lcil.phase_step", "episode_index"] + (["lcil.subtask_index"] if has_subtasks else [])
+    subtask = ["lcil.subtask_index"] if "lcil.subtask_index" in info["features"] else []
+    columns = ["action", "episode_index", *RECORDED_LABELS, *subtask]
     tables = [pq.read_table(f, columns=columns) for f in files]
-    actions = np.concatenate([np.stack(t.column("action").to_numpy(zero_copy_only=False)) for t in tables]).astype(np.float32)
-    phases, steps = (
-        np.concatenate([np.stack(t.column(c).to_numpy(zero_copy_only=False)) for t in tables]).astype(np.float32).reshape(-1)
-        for c in ("lcil.phase", "lcil.phase_step")
-    )
-    episodes = np.concatenate([t.column("episode_index").to_numpy() for t in tables])
-    subtasks = np.concatenate([t.column(columns[-1]).to_numpy() for t in tables])
+    read = {c: np.concatenate([_column(t, c) for t in tables]) for c in columns}
+    actions = read["action"].astype(np.float32)
+    phases, steps = (read[c].astype(np.float32).reshape(-1) for c in ("lcil.phase", "lcil.phase_step"))
+    episodes = read["episode_index"]
     # A window stops at its sub-task's end: in a command episode the next sub-task follows.
-    segments = np.concatenate([[0], np.cumsum((np.diff(episodes) != 0) | (np.diff(subtasks) != 0))])
+    changes = np.diff(episodes) != 0
+    if subtask:
+        changes |= np.diff(read[subtask[0]]) != 0
+    segments = np.concatenate([[0], np.cumsum(changes)])
     window, pad = action_windows(actions, segments, horizon)
-    dim = actions.shape[1]
-    added = {
-        ACTION_WINDOW: (window.reshape(len(window), horizon * dim), {"dtype": "float32", "shape": [horizon * dim], "names": None}),
-        ACTION_WINDOW_PAD: (pad, {"dtype": "bool", "shape": [horizon], "names": None}),
-    }
+    labels = {c: read[c] for c in RECORDED_LABELS}
+    labels[ACTION_WINDOW], labels[ACTION_WINDOW_PAD] = window, pad
     if key_columns:
-        keys, key_phase = key_actions(actions, phases, steps, segments)
-        added[KEY_ACTION] = (keys, {"dtype": "float32", "shape": [dim], "names": None})
-        added[KEY_PHASE] = (key_phase[:, None], {"dtype": "float32", "shape": [1], "names": None})
+        labels[KEY_ACTION], labels[KEY_PHASE] = key_actions(actions, phases, steps, segments)
+    row, names = label_row(labels)
     repo = f"{root.parent.name}/{root.name}"
     modify_features(
         LeRobotDataset(repo, root=root, video_backend="pyav"),
-        add_features=added,
-        remove_features=[k for k in info["features"] if k not in (*POLICY_COLUMNS, *COMMAND_COLUMNS, *INDEX_COLUMNS)],
+        add_features={LABELS: (row, {"dtype": "float32", "shape": [row.shape[1]], "names": names})},
+        remove_features=[k for k in info["features"] if k not in (*KEPT_COLUMNS, *COMMAND_COLUMNS, *INDEX_COLUMNS)],
         output_dir=copy,
         repo_id=f"{repo}_train",
     )

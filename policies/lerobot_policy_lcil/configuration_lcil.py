@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from lerobot.configs import NormalizationMode, PreTrainedConfig
-from lerobot.optim import AdamConfig
+from lerobot.optim import AdamConfig, OptimizerConfig
 from lerobot.optim.schedulers import CosineAnnealingWithWarmupSchedulerConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
@@ -32,9 +32,15 @@ SUBTASK_START = "lcil.subtask_start"
 # training copy): where the hand must be when it grasps or lets go.
 KEY_ACTION = "lcil.key_action"
 KEY_PHASE = "lcil.key_phase"
+# `lcil train`'s training copy holds the labels above (target slot and mask, phase and
+# step, start state, window and its padding, the key action where asked) side by side
+# in one float row, each element named "<label>[i]" in the copy's info.json; the
+# policy splits the row back into the labels by those names. `datasets` reads a row
+# column by column, so one column for seven took a third off a sample's read.
+LABELS = "lcil.labels"
 LABEL_KEYS = (
     TARGET_SLOT, TARGET_MASK, PHASE, PHASE_STEP, START_STATE, ACTION_WINDOW, ACTION_WINDOW_PAD, SUBTASK_TEXT, SUBTASK_START,
-    KEY_ACTION, KEY_PHASE,
+    KEY_ACTION, KEY_PHASE, LABELS,
 )
 ACTION_WINDOW_SOURCES = ("delta", "column")
 # The object table lcil records and its runner and env give (lcil.scene.object_table's
@@ -43,6 +49,17 @@ ACTION_WINDOW_SOURCES = ("delta", "column")
 # a table cut to its own.
 TABLE_SLOTS, TABLE_FIELDS = 10, 10
 SIX_SLOT_LAYOUT = (6, 7)
+
+
+@OptimizerConfig.register_subclass("lcil_adam")
+@dataclass
+class LcilAdamConfig(AdamConfig):
+    """Adam as LeRobot's preset builds it, stepping every tensor in one pass. On a CPU
+    torch's Adam loops over the tensors one by one unless ``foreach`` is asked for
+    (the same update; 4.2 -> 2.3 ms a step for lcil's 31 tensors on one core), and
+    LeRobot's ``AdamConfig`` has no such field."""
+
+    foreach: bool = True
 
 
 @PreTrainedConfig.register_subclass("lcil")
@@ -110,10 +127,11 @@ class LcilConfig(PreTrainedConfig):
     horizon: int = 16
     # Where training reads that window. "delta": LeRobot's delta timestamps over
     # `action` (any lcil dataset). "column": the `lcil.action_window` columns of one
-    # row (the window flat, horizon x action dim numbers, or 2-D). The same numbers
-    # either way, but LeRobot's reader formats every column of each of the 16 rows it
-    # fetches for a delta window: 2.4 ms a sample against 0.2 ms for one row
-    # (measured on 2 cores), which made training loader-bound.
+    # row (the window flat, horizon x action dim numbers, or 2-D), alone or inside the
+    # training copy's `lcil.labels` row. The same numbers either way, but LeRobot's
+    # reader formats every column of each of the 16 rows it fetches for a delta window:
+    # 2.4 ms a sample against 0.2 ms for one row (measured on 2 cores), which made
+    # training loader-bound.
     action_window: str = "delta"
 
     # Training only: Gaussian noise (in normalised units: 0.005-0.03 rad a joint)
@@ -188,8 +206,8 @@ class LcilConfig(PreTrainedConfig):
         rest = self.slot_features - 1
         return (self.n_types + self.n_colors if self.class_encoding == "onehot" else 1) + rest
 
-    def get_optimizer_preset(self) -> AdamConfig:
-        return AdamConfig(
+    def get_optimizer_preset(self) -> LcilAdamConfig:
+        return LcilAdamConfig(
             lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay, grad_clip_norm=self.optimizer_grad_clip_norm
         )
 

@@ -26,6 +26,8 @@ it reads the recorded ``lcil.start_state``.
 
 from __future__ import annotations
 
+import re
+
 import torch
 import torch.nn.functional as F
 from lerobot.policies.pretrained import PreTrainedPolicy
@@ -38,6 +40,7 @@ from .configuration_lcil import (
     ACTION_WINDOW_PAD,
     KEY_ACTION,
     KEY_PHASE,
+    LABELS,
     PHASE,
     PHASE_STEP,
     START_STATE,
@@ -192,6 +195,30 @@ def _within_subtask(actions: Tensor, pad: Tensor, phase: Tensor, phase_step: Ten
     return actions, pad | beyond
 
 
+LABEL_ELEMENT = re.compile(r"^(?P<key>.+)\[(?P<i>\d+)\]$")
+
+
+def label_layout(names) -> tuple[tuple[str, int, int], ...]:
+    """Where each label lies in the training copy's ``lcil.labels`` row: (label, start,
+    end), from the row's element names as the copy's info.json gives them ("label[i]",
+    each label's elements together and in order)."""
+    layout: list[tuple[str, int, int]] = []
+    for at, name in enumerate(names if isinstance(names, (list, tuple)) else ()):
+        m = LABEL_ELEMENT.match(str(name))
+        if m is None:
+            raise MalformedBatchError(f"'{LABELS}' element {at} is named {name!r}, not '<label>[i]'")
+        key, i = m["key"], int(m["i"])
+        if layout and layout[-1][0] == key and i == layout[-1][2] - layout[-1][1]:
+            layout[-1] = (key, layout[-1][1], at + 1)
+        elif i == 0 and key not in (k for k, _, _ in layout):
+            layout.append((key, at, at + 1))
+        else:
+            raise MalformedBatchError(f"'{LABELS}' element {at} ({name!r}) is out of order: each label's elements together, from [0]")
+    if not layout:
+        raise MalformedBatchError(f"'{LABELS}' has no element names (the copy's info.json names each, '<label>[i]')")
+    return tuple(layout)
+
+
 def _require(batch: dict, key: str, shape_tail: tuple[int, ...] | None = None) -> Tensor:
     if key not in batch:
         raise MalformedBatchError(f"the batch has no '{key}' (keys: {sorted(batch)})")
@@ -238,6 +265,9 @@ class LcilPolicy(PreTrainedPolicy):
             astd = torch.as_tensor(stats["std"], dtype=torch.float32).reshape(-1)
         self.register_buffer("action_mean", amean, persistent=False)
         self.register_buffer("action_std", astd, persistent=False)
+        # The training copy's one label row is split by the element names it was written with.
+        labels = ((getattr(dataset_meta, "features", None) or {}) if dataset_meta is not None else {}).get(LABELS)
+        self._label_layout = label_layout(labels.get("names")) if labels else None
         self.reset()
 
     def get_optim_params(self):
@@ -340,6 +370,21 @@ class LcilPolicy(PreTrainedPolicy):
         pad = _require(batch, ACTION_WINDOW_PAD, (c.horizon,)).to(device).bool()
         return self._normalised_action(window, "action_window='column'"), pad
 
+    def _unpack_labels(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        """The batch with the training copy's ``lcil.labels`` row split into its labels
+        (as views); a batch without it is returned as it is."""
+        if LABELS not in batch:
+            return batch
+        if self._label_layout is None:
+            raise MalformedBatchError(
+                f"'{LABELS}' is split by the element names of the dataset's info.json: build the policy with "
+                "dataset_meta (lerobot-train does)"
+            )
+        row, width = _require(batch, LABELS), self._label_layout[-1][2]
+        if row.dim() != 2 or row.shape[-1] != width:
+            raise MalformedBatchError(f"'{LABELS}' must be (B, {width}) as the dataset names it; got {tuple(row.shape)}")
+        return {**batch, **{key: row[:, a:b] for key, a, b in self._label_layout}}
+
     def _normalised_action(self, action: Tensor, what: str) -> Tensor:
         """A column of actions the batch carries past LeRobot's normaliser, normalised
         as that step normalises ``action``; ``what`` names the option that reads it."""
@@ -380,6 +425,7 @@ class LcilPolicy(PreTrainedPolicy):
         start state and elapsed time, the state as recorded), at ``phases`` (B, K):
         normalised actions (B, K, D). What ``lcil bench precision`` reads."""
         c = self.config
+        batch = self._unpack_labels(batch)
         state = _require(batch, OBS_STATE, (self.state_dim,))
         table = self._object_table(batch)
         target_slot, start, tau, _ = self._labels(batch)
@@ -392,6 +438,7 @@ class LcilPolicy(PreTrainedPolicy):
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
         c = self.config
+        batch = self._unpack_labels(batch)
         state = _require(batch, OBS_STATE, (self.state_dim,))
         table = self._object_table(batch)
         device = state.device
@@ -414,7 +461,13 @@ class LcilPolicy(PreTrainedPolicy):
 
         if self.training and c.state_noise_std > 0:
             state = state + c.state_noise_std * torch.randn_like(state)
-        w, phi, dphi = self.model.control(start, state, e, tau)
+        # The weights at t and one step on (the command a_t stands in for the next
+        # measured state, which the batch lacks; their difference is the smoothness
+        # term below), in one pass of the control model over both halves.
+        both = self.model.control(
+            start.repeat(2, 1), torch.cat([state, actions[:, 0]]), e.repeat(2, 1), torch.cat([tau, tau + 1.0 / c.fps])
+        )
+        (w, w_next), (phi, _), (dphi, _) = (x.chunk(2) for x in both)
         loss_phase = F.mse_loss(phi, phase)
         loss_step = F.mse_loss(dphi, phase_step)
 
@@ -426,9 +479,7 @@ class LcilPolicy(PreTrainedPolicy):
         err = ((pred - actions) ** 2).mean(dim=-1)
         loss_traj = (err * valid_actions).sum() / valid_actions.sum().clamp_min(1)
 
-        # Weights should change smoothly: w_t against w_{t+1}, computed one step on (the
-        # command a_t stands in for the next measured state, which the batch lacks).
-        w_next, _, _ = self.model.control(start, actions[:, 0], e, tau + 1.0 / c.fps)
+        # Weights should change smoothly: w_t against w_{t+1}.
         has_next = valid_actions[:, 1] if c.horizon > 1 else torch.ones_like(phase)
         loss_w = (((w - w_next) ** 2).mean(dim=(1, 2)) * has_next).sum() / has_next.sum().clamp_min(1)
 

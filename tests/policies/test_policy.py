@@ -57,6 +57,27 @@ def test_lerobot_train_runs_and_lowers_the_loss(tiny_dataset, tmp_path):
     assert (out / "checkpoints" / "last" / "pretrained_model" / "model.safetensors").exists()
 
 
+def test_the_optimiser_preset_is_adam_stepping_every_tensor_in_one_pass():
+    register_third_party_plugins()
+    cfg = make_policy_config("lcil", device="cpu", optimizer_lr=3e-3)
+    preset = cfg.get_optimizer_preset()
+    assert preset.type == "lcil_adam" and preset.grad_clip_norm == cfg.optimizer_grad_clip_norm
+    torch.manual_seed(0)
+    grads = [[torch.randn(5, 3), torch.randn(3)] for _ in range(20)]
+    values = []
+    for build in (preset.build, lambda ps: torch.optim.Adam(ps, lr=3e-3, foreach=False)):
+        params = [torch.nn.Parameter(torch.ones(5, 3)), torch.nn.Parameter(torch.zeros(3))]
+        opt = build(params)
+        for g in grads:
+            for p, gp in zip(params, g):
+                p.grad = gp.clone()
+            opt.step()
+        values.append([p.detach().clone() for p in params])
+    assert opt.defaults["foreach"] is False and preset.build([torch.nn.Parameter(torch.zeros(1))]).defaults["foreach"] is True
+    for a, b in zip(*values):  # the same update as the one-tensor-at-a-time loop
+        assert torch.allclose(a, b, atol=1e-6) and not torch.equal(a, torch.ones_like(a))
+
+
 def test_stock_resume_keeps_the_training_labels(tiny_checkpoint, tmp_path):
     # --resume rebuilds the processors from the checkpoint with LeRobot's own batch
     # converter; the lcil.* labels must still reach the loss.
@@ -67,6 +88,7 @@ def test_stock_resume_keeps_the_training_labels(tiny_checkpoint, tmp_path):
     run = tmp_path / "train"
     shutil.copytree(tiny_checkpoint.parents[2], run, symlinks=True)
     config = run / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    assert json.loads(config.read_text())["optimizer"]["type"] == "lcil_adam"  # the plug-in's preset, resumed by name
     proc = subprocess.run(
         [str(Path(sys.executable).parent / "lerobot-train"), f"--config_path={config}", "--resume=true",
          "--steps=24", "--save_freq=24", f"--output_dir={run}"],

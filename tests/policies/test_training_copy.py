@@ -1,4 +1,4 @@
-"""``lcil train``'s training copy: the policy's columns with the action window in one row.
+"""``lcil train``'s training copy: the policy's columns, its labels and action window in one row.
 
 It must give the policy exactly the numbers LeRobot's delta timestamps give, since the
 recipe switched to it for speed alone.
@@ -17,7 +17,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.policies.factory import make_policy, make_policy_config, make_pre_post_processors
 from lerobot.utils.import_utils import register_third_party_plugins
 from lerobot_policy_lcil.configuration_lcil import LcilConfig
-from lerobot_policy_lcil.modeling_lcil import MalformedBatchError
+from lerobot_policy_lcil.modeling_lcil import LcilPolicy, MalformedBatchError, label_layout
 from train_helper import lerobot_train
 
 from lcil.cli import main
@@ -25,9 +25,12 @@ from lcil.training.recipe import (
     ACTION_WINDOW,
     ACTION_WINDOW_PAD,
     INDEX_COLUMNS,
+    KEPT_COLUMNS,
     KEY_ACTION,
     KEY_PHASE,
+    LABELS,
     POLICY_COLUMNS,
+    RECORDED_LABELS,
     Recipe,
     TrainError,
     action_windows,
@@ -51,6 +54,19 @@ def keyed_copy(tiny_dataset):
     yield training_copy(other, horizon=16, key_columns=True)
     shutil.rmtree(other)
     shutil.rmtree(other.with_name("tiny_keyed_train"), ignore_errors=True)
+
+
+def _features(root):
+    return json.loads((root / "meta" / "info.json").read_text())["features"]
+
+
+def _layout(root):
+    """{label: (start, end)} of a copy's label row, by the names its info.json gives."""
+    return {key: (a, b) for key, a, b in label_layout(_features(root)[LABELS]["names"])}
+
+
+def _split(row, layout):
+    return {key: row[..., a:b] for key, (a, b) in layout.items()}
 
 
 def test_a_window_repeats_the_episodes_last_action_and_marks_it_as_padding():
@@ -90,34 +106,45 @@ def test_the_copy_holds_what_lerobots_delta_window_reads_for_every_frame(tiny_da
         "lcil/tiny", root=tiny_dataset, delta_timestamps={"action": [k / 10 for k in range(16)]}, video_backend="pyav"
     )
     rows = LeRobotDataset("lcil/tiny_train", root=copy, video_backend="pyav")
+    layout = _layout(copy)
     assert len(rows) == len(delta) > 0
     for i in range(len(delta)):
         a, b = delta[i], rows[i]
-        assert b[ACTION_WINDOW].shape == (16 * a["action"].shape[1],)  # one flat row, step after step
-        assert torch.equal(a["action"], b[ACTION_WINDOW].view(16, -1)), i
-        assert torch.equal(a["action_is_pad"], b[ACTION_WINDOW_PAD]), i
+        labels = _split(b[LABELS], layout)
+        assert labels[ACTION_WINDOW].shape == (16 * a["action"].shape[1],)  # one flat row, step after step
+        assert torch.equal(a["action"], labels[ACTION_WINDOW].view(16, -1)), i
+        assert torch.equal(a["action_is_pad"], labels[ACTION_WINDOW_PAD].bool()), i
+        for key in RECORDED_LABELS:  # the recorded labels, as numbers, unchanged
+            assert torch.equal(a[key].float().reshape(-1), labels[key]), (i, key)
         assert torch.equal(a["observation.state"], b["observation.state"]) and a["task"] == b["task"]
-    assert bool(rows[len(rows) - 1][ACTION_WINDOW_PAD][1:].all())  # the last frame's window is all padding
+    assert bool(_split(rows[len(rows) - 1][LABELS], layout)[ACTION_WINDOW_PAD][1:].all())  # the last window: all padding
     # Each frame's key action is its episode's first gripper move, at that action's phase.
     rows = LeRobotDataset("lcil/tiny_keyed_train", root=keyed_copy, video_backend="pyav")
+    layout = _layout(keyed_copy)
     for e in range(rows.meta.total_episodes):
         ep = rows.meta.episodes[e]
         frames = [rows[i] for i in range(ep["dataset_from_index"], ep["dataset_to_index"])]
+        labels = [_split(f[LABELS], layout) for f in frames]
         grip = np.array([float(f["action"][7]) for f in frames])
         k = int(np.argmax(np.abs(grip - grip[0]) > 0.01))
-        for f in frames:
+        for f in labels:
             assert torch.equal(f[KEY_ACTION], frames[k]["action"]), e
-            assert float(f[KEY_PHASE]) == pytest.approx(float(frames[k]["lcil.phase"]) + float(frames[k]["lcil.phase_step"]))
+            key_phase = float(labels[k]["lcil.phase"]) + float(labels[k]["lcil.phase_step"])
+            assert float(f[KEY_PHASE]) == pytest.approx(key_phase)
 
 
 def test_the_copy_keeps_only_the_policys_columns_and_leaves_the_recording_alone(tiny_dataset, copy, keyed_copy):
-    recorded = json.loads((tiny_dataset / "meta" / "info.json").read_text())["features"]
-    kept = json.loads((copy / "meta" / "info.json").read_text())["features"]
-    assert set(kept) == {*POLICY_COLUMNS, *INDEX_COLUMNS, ACTION_WINDOW, ACTION_WINDOW_PAD}
-    assert kept[ACTION_WINDOW]["shape"] == [16 * recorded["action"]["shape"][0]]
-    keyed = json.loads((keyed_copy / "meta" / "info.json").read_text())["features"]
-    assert set(keyed) == {*kept, KEY_ACTION, KEY_PHASE}
-    assert "observation.images.top" in recorded and ACTION_WINDOW not in recorded
+    recorded, kept = _features(tiny_dataset), _features(copy)
+    assert set(kept) == {*KEPT_COLUMNS, *INDEX_COLUMNS, LABELS}
+    assert set(POLICY_COLUMNS) <= set(recorded)
+    # The label row: each recorded label at its recorded width, then the window and its padding.
+    dim, widths = recorded["action"]["shape"][0], {k: b - a for k, (a, b) in _layout(copy).items()}
+    assert list(widths) == [*RECORDED_LABELS, ACTION_WINDOW, ACTION_WINDOW_PAD]
+    assert all(widths[k] == int(np.prod(recorded[k]["shape"])) for k in RECORDED_LABELS)
+    assert widths[ACTION_WINDOW] == 16 * dim and widths[ACTION_WINDOW_PAD] == 16
+    assert kept[LABELS]["shape"] == [sum(widths.values())] and kept[LABELS]["dtype"] == "float32"
+    assert list(_layout(keyed_copy)) == [*widths, KEY_ACTION, KEY_PHASE]
+    assert "observation.images.top" in recorded and LABELS not in recorded
     assert not (copy / "videos").exists()
 
 
@@ -129,14 +156,14 @@ def test_the_copy_is_rebuilt_only_when_the_dataset_or_the_window_changes(tiny_da
     shutil.copytree(tiny_dataset, other)
     try:
         short = training_copy(other, horizon=4)
-        info = json.loads((short / "meta" / "info.json").read_text())
-        dim = info["features"]["action"]["shape"][0]
-        assert info["features"][ACTION_WINDOW]["shape"] == [4 * dim] and KEY_ACTION not in info["features"]
+        dim = _features(short)["action"]["shape"][0]
+        width = lambda key: (lambda a, b: b - a)(*_layout(short)[key])  # noqa: E731
+        assert width(ACTION_WINDOW) == 4 * dim and KEY_ACTION not in _layout(short)
         assert json.loads((short / "meta" / "lcil_source.json").read_text())["horizon"] == 4
         training_copy(other, horizon=6)  # a new window width: the same folder, rebuilt
-        assert json.loads((short / "meta" / "info.json").read_text())["features"][ACTION_WINDOW]["shape"] == [6 * dim]
-        training_copy(other, horizon=6, key_columns=True)  # the key columns asked for: rebuilt with them
-        assert KEY_ACTION in json.loads((short / "meta" / "info.json").read_text())["features"]
+        assert width(ACTION_WINDOW) == 6 * dim
+        training_copy(other, horizon=6, key_columns=True)  # the key action asked for: rebuilt with it
+        assert KEY_ACTION in _layout(short)
     finally:
         shutil.rmtree(other)
         shutil.rmtree(other.with_name("tiny_h4_train"), ignore_errors=True)
@@ -180,9 +207,10 @@ def test_the_key_loss_scores_the_primitive_at_the_key_phase(tiny_dataset, copy, 
     pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
     ds = LeRobotDataset("lcil/tiny_keyed_train", root=copy, video_backend="pyav")
     batch = pre(torch.utils.data.default_collate([ds[i] for i in indices]))
+    labels = _split(batch[LABELS], _layout(copy))
     policy.eval()  # no state noise: the plan from the recorded state
-    planned = policy.planned_actions(batch, batch[KEY_PHASE].view(-1, 1))[:, 0]
-    key = (batch[KEY_ACTION] - policy.action_mean) / (policy.action_std + 1e-8)
+    planned = policy.planned_actions(batch, labels[KEY_PHASE].view(-1, 1))[:, 0]
+    key = (labels[KEY_ACTION] - policy.action_mean) / (policy.action_std + 1e-8)
     with torch.no_grad():
         assert policy.forward(batch)[1]["loss_key"] == pytest.approx(torch.mean((planned - key) ** 2).item(), rel=1e-5)
     with pytest.raises(MalformedBatchError, match="lcil.key_action"):
@@ -198,6 +226,28 @@ def test_a_window_of_the_wrong_width_or_an_unknown_source_is_a_clear_error(copy)
         LcilConfig(action_window="rows")
     with pytest.raises(MalformedBatchError, match="lcil.action_window"):
         _loss(copy, "lcil/tiny_train", [0, 1], action_window="column", horizon=8)
+
+
+def test_a_label_row_is_split_only_by_well_formed_names(copy):
+    names = _features(copy)[LABELS]["names"]
+    assert label_layout(["a[0]", "a[1]", "b[0]"]) == (("a", 0, 2), ("b", 2, 3))
+    for bad, why in ((["a[0]", "b[0]", "a[1]"], "out of order"), (["a[1]"], "out of order"),
+                     (["a[0]", "a[2]"], "out of order"), (["a"], "not '<label>"), (None, "no element names")):
+        with pytest.raises(MalformedBatchError, match=re.escape(why)):
+            label_layout(bad)
+    # A policy built without the dataset's names cannot split the row; a row of another width is refused.
+    register_third_party_plugins()
+    meta = LeRobotDatasetMetadata("lcil/tiny_train", root=copy)
+    cfg = make_policy_config("lcil", device="cpu", action_window="column")
+    pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
+    ds = LeRobotDataset("lcil/tiny_train", root=copy, video_backend="pyav")
+    batch = pre(torch.utils.data.default_collate([ds[i] for i in (0, 1)]))
+    policy = make_policy(cfg, ds_meta=meta)  # which also gives cfg the dataset's features
+    blind = LcilPolicy(cfg, dataset_stats=meta.stats)
+    with pytest.raises(MalformedBatchError, match="build the policy with dataset_meta"):
+        blind.forward(batch)
+    with pytest.raises(MalformedBatchError, match=rf"'{re.escape(LABELS)}' must be \(B, {len(names)}\)"):
+        policy.forward({**batch, LABELS: batch[LABELS][:, :-1]})
 
 
 def test_lerobot_train_runs_on_the_copy_and_lcil_train_on_the_first_episodes(tiny_dataset, copy, tmp_path):
