@@ -20,6 +20,9 @@ from lcil.language.tagger import normalise
 
 MAX_WORDS = 15
 DIM = 50
+# Instructions whose matrices are kept: a training run reads a few hundred distinct
+# texts tens of thousands of times; a long-running runner is bounded by this.
+CACHED_INSTRUCTIONS = 4096
 
 _log = logging.getLogger(__name__)
 
@@ -48,6 +51,7 @@ class WordVectors:
         self.index = {str(w): i for i, w in enumerate(words)}
         self.vectors = np.asarray(vectors, dtype=np.float32)
         self.unknown_counts: Counter[str] = Counter()
+        self._encoded: dict[str, Encoded] = {}
 
     @classmethod
     def load(cls, path: Path | None = None) -> WordVectors:
@@ -64,7 +68,20 @@ class WordVectors:
         return word in self.index
 
     def encode(self, instruction: str) -> Encoded:
-        """The instruction's words (as the parser normalises them) as a 15 x 50 matrix."""
+        """The instruction's words (as the parser normalises them) as a 15 x 50 matrix
+        (read-only: the same instruction gives the same array)."""
+        enc = self._encoded.get(instruction)
+        if enc is None:
+            enc = self._encode(instruction)
+            if len(self._encoded) < CACHED_INSTRUCTIONS:
+                self._encoded[instruction] = enc
+        for w in enc.unknown:
+            if not self.unknown_counts[w]:
+                _log.warning("no word vector for %r (row left zero)", w)
+            self.unknown_counts[w] += 1
+        return enc
+
+    def _encode(self, instruction: str) -> Encoded:
         words = normalise(instruction)
         if len(words) > MAX_WORDS:
             raise InstructionTooLong(
@@ -76,11 +93,9 @@ class WordVectors:
             i = self.index.get(w)
             if i is None:
                 unknown.append(w)
-                if not self.unknown_counts[w]:
-                    _log.warning("no word vector for %r (row left zero)", w)
-                self.unknown_counts[w] += 1
             else:
                 matrix[k] = self.vectors[i]
+        matrix.flags.writeable = False
         return Encoded(matrix, len(words), tuple(unknown))
 
     def encode_batch(self, instructions: list[str]) -> tuple[np.ndarray, np.ndarray]:

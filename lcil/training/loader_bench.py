@@ -92,7 +92,7 @@ def bench_readers(root: Path, plain: Path, horizon: int, samples: int, seed: int
 def bench_steps(root: Path, plain: Path, steps: int, recipe: Recipe | None = None) -> list[StepTime]:
     """Short recipe runs of stock lerobot-train: delta windows on ``plain``, rows on the training copy."""
     recipe = recipe or Recipe()
-    copy = training_copy(root, recipe.horizon, key_columns=recipe.key_weight > 0)
+    copy = recipe.copy_of(root)
     exe = Path(sys.executable).parent / "lerobot-train"
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1"}
     out = []

@@ -41,6 +41,10 @@ class Recipe:
     horizon: int = 16  # the policy's action window (its default), written into the copy
     key_weight: float = 0.0  # the policy's loss on the key action (the copy's lcil.key_action)
 
+    def copy_of(self, dataset: Path) -> Path:
+        """The training copy this recipe reads: its window, and the key action where its loss is on."""
+        return training_copy(dataset, self.horizon, key_columns=self.key_weight > 0)
+
     def lerobot_args(self, dataset: Path, repo_id: str, output: Path, device: str) -> list[str]:
         return [
             *lerobot_train_args(
@@ -260,7 +264,7 @@ def train(recipe: Recipe, dataset: Path = DATASET, output: Path = OUTPUT, device
         raise TrainError(f"--episodes must be positive; got {recipe.episodes}")
     if have < recipe.episodes:
         raise TrainError(f"{dataset} holds {have} episodes, fewer than the {recipe.episodes} to train on")
-    copy = training_copy(dataset, recipe.horizon, key_columns=recipe.key_weight > 0)
+    copy = recipe.copy_of(dataset)
     args = recipe.lerobot_args(copy, f"{dataset.parent.name}/{copy.name}", output, device)
     if recipe.episodes < have:  # the first N, e.g. for a learning curve
         args.append(f"--dataset.episodes=[{','.join(map(str, range(recipe.episodes)))}]")

@@ -266,7 +266,7 @@ class LcilPolicy(PreTrainedPolicy):
         self.register_buffer("action_mean", amean, persistent=False)
         self.register_buffer("action_std", astd, persistent=False)
         # The training copy's one label row is split by the element names it was written with.
-        labels = ((getattr(dataset_meta, "features", None) or {}) if dataset_meta is not None else {}).get(LABELS)
+        labels = (getattr(dataset_meta, "features", None) or {}).get(LABELS)
         self._label_layout = label_layout(labels.get("names")) if labels else None
         self.reset()
 

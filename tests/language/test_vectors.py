@@ -48,6 +48,21 @@ def test_unknown_words_are_reported_and_counted(vectors, caplog):
     assert sum("zorblax" in r.message for r in caplog.records) == 1  # warned once
 
 
+def test_a_repeated_instruction_reads_the_same_read_only_matrix_and_counts_again(vectors):
+    # A training run encodes the same few hundred texts every step: kept, not rebuilt.
+    first = vectors.encode("put the quorbic cup in the bin")
+    again = vectors.encode("put the quorbic cup in the bin")
+    assert np.array_equal(first.matrix, again.matrix) and again.unknown == ("quorbic",)
+    assert vectors.unknown_counts["quorbic"] == 2
+    with pytest.raises(ValueError, match="read-only"):
+        again.matrix[0, 0] = 1.0
+    mats, _ = vectors.encode_batch(["put the quorbic cup in the bin"] * 2)
+    mats[0, 0, 0] = 1.0  # a batch is the caller's own copy
+    assert vectors.encode("put the quorbic cup in the bin").matrix[0, 0] != 1.0
+    fresh = WordVectors(np.array(list(vectors.index)), vectors.vectors).encode("put the quorbic cup in the bin")
+    assert np.array_equal(fresh.matrix, first.matrix)
+
+
 def test_too_long_and_batch(vectors):
     with pytest.raises(InstructionTooLong, match="16 words"):
         vectors.encode(" ".join(["cup"] * 16))

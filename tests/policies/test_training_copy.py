@@ -4,6 +4,7 @@ It must give the policy exactly the numbers LeRobot's delta timestamps give, sin
 recipe switched to it for speed alone.
 """
 
+import contextlib
 import json
 import re
 import shutil
@@ -45,15 +46,24 @@ def copy(tiny_dataset):
     return training_copy(tiny_dataset, horizon=16)
 
 
+@contextlib.contextmanager
+def _dataset_twin(tiny_dataset, name):
+    """The tiny dataset copied to a sibling folder (a dataset has one training copy,
+    rebuilt when what it holds changes); the folder and its copy removed after."""
+    other = tiny_dataset.with_name(name)
+    shutil.copytree(tiny_dataset, other)
+    try:
+        yield other
+    finally:
+        shutil.rmtree(other)
+        shutil.rmtree(other.with_name(f"{name}_train"), ignore_errors=True)
+
+
 @pytest.fixture(scope="module")
 def keyed_copy(tiny_dataset):
-    """A copy with the key-action columns (``key_weight > 0``), of a second folder: a
-    dataset has one copy, rebuilt when what it holds changes."""
-    other = tiny_dataset.with_name("tiny_keyed")
-    shutil.copytree(tiny_dataset, other)
-    yield training_copy(other, horizon=16, key_columns=True)
-    shutil.rmtree(other)
-    shutil.rmtree(other.with_name("tiny_keyed_train"), ignore_errors=True)
+    """A copy with the key-action columns (``key_weight > 0``), of a second folder."""
+    with _dataset_twin(tiny_dataset, "tiny_keyed") as other:
+        yield training_copy(other, horizon=16, key_columns=True)
 
 
 def _features(root):
@@ -63,6 +73,11 @@ def _features(root):
 def _layout(root):
     """{label: (start, end)} of a copy's label row, by the names its info.json gives."""
     return {key: (a, b) for key, a, b in label_layout(_features(root)[LABELS]["names"])}
+
+
+def _widths(root):
+    """{label: width} of a copy's label row, in the row's order."""
+    return {key: b - a for key, (a, b) in _layout(root).items()}
 
 
 def _split(row, layout):
@@ -138,7 +153,7 @@ def test_the_copy_keeps_only_the_policys_columns_and_leaves_the_recording_alone(
     assert set(kept) == {*KEPT_COLUMNS, *INDEX_COLUMNS, LABELS}
     assert set(POLICY_COLUMNS) <= set(recorded)
     # The label row: each recorded label at its recorded width, then the window and its padding.
-    dim, widths = recorded["action"]["shape"][0], {k: b - a for k, (a, b) in _layout(copy).items()}
+    dim, widths = recorded["action"]["shape"][0], _widths(copy)
     assert list(widths) == [*RECORDED_LABELS, ACTION_WINDOW, ACTION_WINDOW_PAD]
     assert all(widths[k] == int(np.prod(recorded[k]["shape"])) for k in RECORDED_LABELS)
     assert widths[ACTION_WINDOW] == 16 * dim and widths[ACTION_WINDOW_PAD] == 16
@@ -152,21 +167,15 @@ def test_the_copy_is_rebuilt_only_when_the_dataset_or_the_window_changes(tiny_da
     data = next((copy / "data").glob("*/*.parquet"))
     before = data.stat().st_mtime_ns
     assert training_copy(tiny_dataset, horizon=16) == copy and data.stat().st_mtime_ns == before
-    other = tiny_dataset.with_name("tiny_h4")
-    shutil.copytree(tiny_dataset, other)
-    try:
+    with _dataset_twin(tiny_dataset, "tiny_h4") as other:
         short = training_copy(other, horizon=4)
         dim = _features(short)["action"]["shape"][0]
-        width = lambda key: (lambda a, b: b - a)(*_layout(short)[key])  # noqa: E731
-        assert width(ACTION_WINDOW) == 4 * dim and KEY_ACTION not in _layout(short)
+        assert _widths(short)[ACTION_WINDOW] == 4 * dim and KEY_ACTION not in _layout(short)
         assert json.loads((short / "meta" / "lcil_source.json").read_text())["horizon"] == 4
         training_copy(other, horizon=6)  # a new window width: the same folder, rebuilt
-        assert width(ACTION_WINDOW) == 6 * dim
+        assert _widths(short)[ACTION_WINDOW] == 6 * dim
         training_copy(other, horizon=6, key_columns=True)  # the key action asked for: rebuilt with it
         assert KEY_ACTION in _layout(short)
-    finally:
-        shutil.rmtree(other)
-        shutil.rmtree(other.with_name("tiny_h4_train"), ignore_errors=True)
 
 
 def _loss(root, repo, indices, **overrides):
