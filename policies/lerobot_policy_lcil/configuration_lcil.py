@@ -134,16 +134,18 @@ class LcilConfig(PreTrainedConfig):
     # training loader-bound.
     action_window: str = "delta"
 
-    # Training only: Gaussian noise (in normalised units: 0.005-0.03 rad a joint)
-    # added to the current robot state the control model reads, the demonstrated
-    # actions kept as targets, so the policy learns to steer back onto the
-    # demonstration from the states near it that closed-loop execution produces,
+    # Training only: Gaussian noise (in normalised units: 0.01-0.06 rad a joint at
+    # 0.1) added to the current robot state the control model reads, the
+    # demonstrated actions kept as targets, so the policy learns to steer back onto
+    # the demonstration from the states near it that closed-loop execution produces,
     # instead of copying its own drift forward. Off, the hand closed 5.0 mm from a
     # cup's axis on average (p90 13 mm), and a cup held off-centre and released ~9 mm
     # from its slot's centre lands on the slot's wall or its neighbour (12.5 mm to
-    # spare); on, 1.8 mm (p90 3.6). Strict task completion 0.965 off, 0.993 on (same
-    # data and seed, 600 scenes; the seeds are in BENCHMARKS.md). 0 turns it off.
-    state_noise_std: float = 0.05
+    # spare); at 0.05, 1.8 mm (p90 3.6). Strict task completion 0.965 off, 0.993 at
+    # 0.05 (same data and seed, 600 scenes). Over three training seeds 0.05 gave
+    # 0.995, 0.993 and 0.972, 0.1 gives 0.993, 0.993 and 0.988: the worst seed's
+    # closed loop is what the extra noise buys (BENCHMARKS.md). 0 turns it off.
+    state_noise_std: float = 0.1
 
     # Loss weights (4.1.1).
     attention_weight: float = 1.0

@@ -141,7 +141,7 @@ def test_state_noise_perturbs_training_only(tiny_dataset):
         clean = [policy.forward(batch)[1]["loss_trajectory"] for _ in range(2)]
     assert clean[0] == clean[1]
     assert make_policy_config("lcil", state_noise_std=0.0).state_noise_std == 0.0
-    assert make_policy_config("lcil").state_noise_std == 0.05
+    assert make_policy_config("lcil").state_noise_std == 0.1
 
 
 def test_a_checkpoint_of_the_six_slot_layout_still_loads_and_acts(tiny_dataset, tmp_path):
