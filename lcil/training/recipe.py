@@ -40,6 +40,7 @@ class Recipe:
     log_freq: int = 500
     horizon: int = 16  # the policy's action window (its default), written into the copy
     key_weight: float = 0.0  # the policy's loss on the key action (the copy's lcil.key_action)
+    state_noise: float | None = None  # the policy's training state noise (normalised std); None: its own default
 
     def copy_of(self, dataset: Path) -> Path:
         """The training copy this recipe reads: its window, and the key action where its loss is on."""
@@ -56,6 +57,7 @@ class Recipe:
             "--policy.action_window=column",
             f"--policy.horizon={self.horizon}",
             f"--policy.key_weight={self.key_weight}",
+            *([] if self.state_noise is None else [f"--policy.state_noise_std={self.state_noise}"]),
             f"--seed={self.seed}",
         ]
 
@@ -262,6 +264,8 @@ def train(recipe: Recipe, dataset: Path = DATASET, output: Path = OUTPUT, device
     have = episodes_in(dataset)
     if recipe.episodes < 1:
         raise TrainError(f"--episodes must be positive; got {recipe.episodes}")
+    if recipe.state_noise is not None and recipe.state_noise < 0:
+        raise TrainError(f"--state-noise must not be negative; got {recipe.state_noise}")
     if have < recipe.episodes:
         raise TrainError(f"{dataset} holds {have} episodes, fewer than the {recipe.episodes} to train on")
     copy = recipe.copy_of(dataset)

@@ -266,12 +266,12 @@ def test_lerobot_train_runs_on_the_copy_and_lcil_train_on_the_first_episodes(tin
 
     out = tmp_path / "recipe"
     args = ["--dataset", str(tiny_dataset), "--output", str(out), "--episodes", "8", "--steps", "6",
-            "--batch-size", "8", "--num-workers", "0", "--seed", "7"]
+            "--batch-size", "8", "--num-workers", "0", "--seed", "7", "--state-noise", "0.2"]
     assert main(["train", *args]) == 0
     config = json.loads((out / "checkpoints" / "last" / "pretrained_model" / "train_config.json").read_text())
     assert config["dataset"]["episodes"] == list(range(8))
     assert config["seed"] == 7 and config["policy"]["action_window"] == "column"
-    assert config["policy"]["key_weight"] == Recipe.key_weight
+    assert config["policy"]["key_weight"] == Recipe.key_weight and config["policy"]["state_noise_std"] == 0.2
     assert config["dataset"]["root"].endswith("tiny_train")
 
 
@@ -280,6 +280,8 @@ def test_training_on_more_episodes_than_recorded_is_refused_before_any_work(tiny
         train(Recipe(episodes=100), tiny_dataset, tmp_path / "out")
     with pytest.raises(TrainError, match="--episodes must be positive"):
         train(Recipe(episodes=0), tiny_dataset, tmp_path / "out")
+    with pytest.raises(TrainError, match="--state-noise must not be negative; got -0.1"):
+        train(Recipe(episodes=8, state_noise=-0.1), tiny_dataset, tmp_path / "out")
     assert not (tmp_path / "out").exists()
 
 
