@@ -144,7 +144,9 @@ class LcilConfig(PreTrainedConfig):
     # spare); at 0.05, 1.8 mm (p90 3.6). Strict task completion 0.965 off, 0.993 at
     # 0.05 (same data and seed, 600 scenes). Over three training seeds 0.05 gave
     # 0.995, 0.993 and 0.972, 0.1 gives 0.993, 0.993 and 0.988: the worst seed's
-    # closed loop is what the extra noise buys (BENCHMARKS.md). 0 turns it off.
+    # closed loop is what the extra noise buys (BENCHMARKS.md); 0.15 gave 0.988,
+    # 0.988 and 0.997, the same mean (the plan a little less precise, the closed loop
+    # no better). 0 turns it off.
     state_noise_std: float = 0.1
 
     # Loss weights (4.1.1).
