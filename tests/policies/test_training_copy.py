@@ -275,6 +275,14 @@ def test_lerobot_train_runs_on_the_copy_and_lcil_train_on_the_first_episodes(tin
     assert config["dataset"]["root"].endswith("tiny_train")
 
 
+def test_the_recipe_leaves_the_state_noise_to_the_policy_unless_asked(tmp_path):
+    def noise_flags(recipe):
+        return [a for a in recipe.lerobot_args(tmp_path, "lcil/x", tmp_path / "out", "cpu") if "state_noise" in a]
+
+    assert noise_flags(Recipe()) == []  # the policy's own default (LcilConfig.state_noise_std) applies
+    assert noise_flags(Recipe(state_noise=0.0)) == ["--policy.state_noise_std=0.0"]
+
+
 def test_training_on_more_episodes_than_recorded_is_refused_before_any_work(tiny_dataset, tmp_path):
     with pytest.raises(TrainError, match="holds 12 episodes, fewer than the 100 to train on"):
         train(Recipe(episodes=100), tiny_dataset, tmp_path / "out")
