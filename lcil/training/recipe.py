@@ -42,6 +42,11 @@ class Recipe:
     key_weight: float = 0.0  # the policy's loss on the key action (the copy's lcil.key_action)
     state_noise: float | None = None  # the policy's training state noise (normalised std); None: its own default
 
+    def __post_init__(self):
+        # Here rather than in train(): lcil train may record a top-up before training.
+        if self.state_noise is not None and self.state_noise < 0:
+            raise TrainError(f"--state-noise must not be negative; got {self.state_noise}")
+
     def copy_of(self, dataset: Path) -> Path:
         """The training copy this recipe reads: its window, and the key action where its loss is on."""
         return training_copy(dataset, self.horizon, key_columns=self.key_weight > 0)
@@ -264,8 +269,6 @@ def train(recipe: Recipe, dataset: Path = DATASET, output: Path = OUTPUT, device
     have = episodes_in(dataset)
     if recipe.episodes < 1:
         raise TrainError(f"--episodes must be positive; got {recipe.episodes}")
-    if recipe.state_noise is not None and recipe.state_noise < 0:
-        raise TrainError(f"--state-noise must not be negative; got {recipe.state_noise}")
     if have < recipe.episodes:
         raise TrainError(f"{dataset} holds {have} episodes, fewer than the {recipe.episodes} to train on")
     copy = recipe.copy_of(dataset)

@@ -283,14 +283,17 @@ def test_the_recipe_leaves_the_state_noise_to_the_policy_unless_asked(tmp_path):
     assert noise_flags(Recipe(state_noise=0.0)) == ["--policy.state_noise_std=0.0"]
 
 
-def test_training_on_more_episodes_than_recorded_is_refused_before_any_work(tiny_dataset, tmp_path):
+def test_training_on_more_episodes_than_recorded_is_refused_before_any_work(tiny_dataset, tmp_path, capsys):
     with pytest.raises(TrainError, match="holds 12 episodes, fewer than the 100 to train on"):
         train(Recipe(episodes=100), tiny_dataset, tmp_path / "out")
     with pytest.raises(TrainError, match="--episodes must be positive"):
         train(Recipe(episodes=0), tiny_dataset, tmp_path / "out")
-    with pytest.raises(TrainError, match="--state-noise must not be negative; got -0.1"):
-        train(Recipe(episodes=8, state_noise=-0.1), tiny_dataset, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+    # A top-up recording comes before training: the noise is refused before it.
+    assert main(["train", "--dataset", str(tmp_path / "none"), "--output", str(tmp_path / "out"),
+                 "--episodes", "100", "--state-noise", "-0.1"]) == 2
+    assert "--state-noise must not be negative; got -0.1" in capsys.readouterr().err
+    assert not (tmp_path / "none").exists() and not (tmp_path / "out").exists()
 
 
 def test_the_loader_bench_times_each_reader_and_refuses_a_missing_dataset(tiny_dataset, tmp_path, capsys):
