@@ -18,6 +18,7 @@ def cmd_train(args) -> int:
     recipe = Recipe(
         episodes=args.episodes, steps=args.steps, batch_size=args.batch_size, lr=args.lr,
         num_workers=args.num_workers, seed=args.seed, key_weight=args.key_weight,
+        key_window_weight=args.key_window_weight,
         state_noise=args.state_noise,
     )
     dataset, output = Path(args.dataset), Path(args.output)
@@ -141,6 +142,8 @@ def register(sub) -> None:
     tr.add_argument("--seed", type=int, default=Recipe.seed, help="lerobot-train's seed (initial weights, batch order)")
     tr.add_argument("--key-weight", type=float, default=Recipe.key_weight,
                     help="weight of the policy's loss on each sub-task's key action (grasp, release)")
+    tr.add_argument("--key-window-weight", type=float, default=Recipe.key_window_weight,
+                    help="extra trajectory-loss weight on the demonstrated actions near each key action")
     tr.add_argument("--state-noise", type=float, default=None,
                     help="std of the noise added to the normalised robot state in training (default: the policy's own)")
     tr.add_argument("--device", default="cpu")

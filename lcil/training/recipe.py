@@ -40,16 +40,19 @@ class Recipe:
     log_freq: int = 500
     horizon: int = 16  # the policy's action window (its default), written into the copy
     key_weight: float = 0.0  # the policy's loss on the key action (the copy's lcil.key_action)
+    key_window_weight: float = 0.0  # the policy's extra trajectory weight near the key action (the same columns)
     state_noise: float | None = None  # the policy's training state noise (normalised std); None: its own default
 
     def __post_init__(self):
         # Here rather than in train(): lcil train may record a top-up before training.
         if self.state_noise is not None and self.state_noise < 0:
             raise TrainError(f"--state-noise must not be negative; got {self.state_noise}")
+        if self.key_window_weight < 0:
+            raise TrainError(f"--key-window-weight must not be negative; got {self.key_window_weight}")
 
     def copy_of(self, dataset: Path) -> Path:
-        """The training copy this recipe reads: its window, and the key action where its loss is on."""
-        return training_copy(dataset, self.horizon, key_columns=self.key_weight > 0)
+        """The training copy this recipe reads: its window, and the key action where a loss reads it."""
+        return training_copy(dataset, self.horizon, key_columns=self.key_weight > 0 or self.key_window_weight > 0)
 
     def lerobot_args(self, dataset: Path, repo_id: str, output: Path, device: str) -> list[str]:
         return [
@@ -62,6 +65,7 @@ class Recipe:
             "--policy.action_window=column",
             f"--policy.horizon={self.horizon}",
             f"--policy.key_weight={self.key_weight}",
+            f"--policy.key_window_weight={self.key_window_weight}",
             *([] if self.state_noise is None else [f"--policy.state_noise_std={self.state_noise}"]),
             f"--seed={self.seed}",
         ]

@@ -160,6 +160,15 @@ class LcilConfig(PreTrainedConfig):
     # the next 16 steps). Needs the training copy's `lcil.key_action` columns; 0 (the
     # thesis's loss) reads any lcil dataset.
     key_weight: float = 0.0
+    # The trajectory term's weight on each demonstrated action near its sub-task's key
+    # action (where the hand closes on a cup or lets it go, and the descent to it):
+    # 1 + key_window_weight * exp(-((phi - phi_key) / key_window_width)^2 / 2). The
+    # places that fail are lost on that descent, a few frames of a 46-frame place that
+    # the mean over every frame's window weighs like the rest. Needs the training
+    # copy's `lcil.key_action` columns as key_weight does; 0 (the thesis's loss) reads
+    # any lcil dataset.
+    key_window_weight: float = 0.0
+    key_window_width: float = 0.1  # phase units; a place's frame is ~0.022 of phase
 
     # Optimiser (4.1.1: Adam, lr 1e-4, constant). "cosine" anneals from optimizer_lr
     # to zero after a warm-up, which `make train` uses with a larger peak rate.
@@ -195,6 +204,10 @@ class LcilConfig(PreTrainedConfig):
                 raise ValueError(f"`{name}` must lie strictly between 0 and 1. Got {getattr(self, name)}.")
         if self.key_weight < 0:
             raise ValueError(f"`key_weight` must not be negative. Got {self.key_weight}.")
+        if self.key_window_weight < 0:
+            raise ValueError(f"`key_window_weight` must not be negative. Got {self.key_window_weight}.")
+        if self.key_window_width <= 0:
+            raise ValueError(f"`key_window_width` must be positive. Got {self.key_window_width}.")
         if self.state_noise_std < 0:
             raise ValueError(f"`state_noise_std` must not be negative. Got {self.state_noise_std}.")
         if self.n_basis < 2:

@@ -394,17 +394,28 @@ class LcilPolicy(PreTrainedPolicy):
             )
         return (action - self.action_mean) / (self.action_std + NORMALIZER_EPS)
 
-    def _key_action(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
-        """The sub-task's key action (normalised, (B, D)) and its phase (B,)."""
+    def _key_action(self, batch: dict[str, Tensor], what: str) -> tuple[Tensor, Tensor]:
+        """The sub-task's key action (normalised, (B, D)) and its phase (B,); ``what``
+        names the option that reads them."""
         if KEY_ACTION not in batch:
             raise MalformedBatchError(
-                f"key_weight > 0 needs '{KEY_ACTION}' and '{KEY_PHASE}' in the batch: train on lcil train's training "
-                f"copy, which writes them, or set key_weight=0 (keys: {sorted(batch)})"
+                f"{what} > 0 needs '{KEY_ACTION}' and '{KEY_PHASE}' in the batch: train on lcil train's training "
+                f"copy, which writes them, or set {what}=0 (keys: {sorted(batch)})"
             )
         device = batch[OBS_STATE].device
         key = _require(batch, KEY_ACTION, (self.state_dim,)).to(device)
         phase = _require(batch, KEY_PHASE).view(-1).to(device)
-        return self._normalised_action(key, "key_weight > 0"), phase
+        return self._normalised_action(key, f"{what} > 0"), phase
+
+    def _key_window(self, batch: dict[str, Tensor], phases: Tensor) -> Tensor:
+        """Each window step's trajectory weight (B, K): 1, plus key_window_weight times
+        a Gaussian in phase around the sub-task's key action."""
+        c = self.config
+        if c.key_window_weight == 0:
+            return torch.ones_like(phases)
+        _, key_phase = self._key_action(batch, "key_window_weight")
+        z = (phases - key_phase[:, None]) / c.key_window_width
+        return 1.0 + c.key_window_weight * torch.exp(-0.5 * z * z)
 
     def _labels(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """The recorded labels a training frame is read with: (target slot (B,), start
@@ -477,7 +488,9 @@ class LcilPolicy(PreTrainedPolicy):
         phases = phase[:, None] + (k[None, :] + 1) * phase_step[:, None]
         pred = self.model.primitive(phases, w)  # B, K, D
         err = ((pred - actions) ** 2).mean(dim=-1)
-        loss_traj = (err * valid_actions).sum() / valid_actions.sum().clamp_min(1)
+        count = valid_actions.sum().clamp_min(1)
+        loss_traj = (err * valid_actions).sum() / count  # logged unweighted, comparable across weightings
+        loss_traj_weighted = (err * valid_actions * self._key_window(batch, phases)).sum() / count
 
         # Weights should change smoothly: w_t against w_{t+1}.
         has_next = valid_actions[:, 1] if c.horizon > 1 else torch.ones_like(phase)
@@ -485,7 +498,7 @@ class LcilPolicy(PreTrainedPolicy):
 
         loss_key = torch.zeros((), device=device)
         if c.key_weight > 0:
-            key, key_phase = self._key_action(batch)
+            key, key_phase = self._key_action(batch, "key_weight")
             loss_key = F.mse_loss(self.model.primitive(key_phase, w), key)
 
         loss = (
@@ -494,7 +507,7 @@ class LcilPolicy(PreTrainedPolicy):
             + c.phase_weight * loss_phase
             + c.phase_step_weight * loss_step
             + c.weights_weight * loss_w
-            + c.trajectory_weight * loss_traj
+            + c.trajectory_weight * loss_traj_weighted
         )
         with torch.no_grad():
             chosen = (torch.sigmoid(logits) >= c.attention_metric_threshold) & valid

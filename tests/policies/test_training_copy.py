@@ -230,6 +230,33 @@ def test_the_key_loss_scores_the_primitive_at_the_key_phase(tiny_dataset, copy, 
         make_policy_config("lcil", key_weight=-1.0)
 
 
+def test_the_key_window_weighs_the_trajectory_near_the_key_action(tiny_dataset, keyed_copy, tmp_path):
+    indices = [0, 5, 17, 40, 63]
+    plain = _loss(keyed_copy, "lcil/tiny_keyed_train", indices, action_window="column")
+    near = _loss(keyed_copy, "lcil/tiny_keyed_train", indices, action_window="column", key_window_weight=3.0)
+    # A window wider than any phase weighs every step 1 + 3: the trajectory term, four times.
+    flat = _loss(keyed_copy, "lcil/tiny_keyed_train", indices, action_window="column", key_window_weight=3.0,
+                 key_window_width=1e6)
+    traj, weight = plain[1]["loss_trajectory"], LcilConfig().trajectory_weight
+    assert near[1]["loss_trajectory"] == flat[1]["loss_trajectory"] == traj  # logged unweighted
+    assert flat[0] == pytest.approx(plain[0] + 3.0 * weight * traj, rel=1e-5)
+    # At the default width only the steps near each key action gain: strictly between the two.
+    assert plain[0] < near[0] < flat[0]
+    # It reads the key columns: a copy without them is refused by name, a bad weight or width at once.
+    with pytest.raises(MalformedBatchError, match="key_window_weight > 0 needs 'lcil.key_action'"):
+        _loss(tiny_dataset.with_name("tiny_train"), "lcil/tiny_train", indices, action_window="column",
+              key_window_weight=3.0)
+    with pytest.raises(ValueError, match="key_window_weight"):
+        make_policy_config("lcil", key_window_weight=-1.0)
+    with pytest.raises(ValueError, match="key_window_width"):
+        make_policy_config("lcil", key_window_width=0.0)
+    # The recipe asks for the key columns and passes the weight on.
+    recipe = Recipe(key_window_weight=3.0)
+    assert "--policy.key_window_weight=3.0" in recipe.lerobot_args(tmp_path, "lcil/x", tmp_path / "out", "cpu")
+    with _dataset_twin(tiny_dataset, "tiny_window") as other:
+        assert KEY_PHASE in _layout(recipe.copy_of(other))
+
+
 def test_a_window_of_the_wrong_width_or_an_unknown_source_is_a_clear_error(copy):
     with pytest.raises(ValueError, match="action_window"):
         LcilConfig(action_window="rows")
@@ -293,6 +320,9 @@ def test_training_on_more_episodes_than_recorded_is_refused_before_any_work(tiny
     assert main(["train", "--dataset", str(tmp_path / "none"), "--output", str(tmp_path / "out"),
                  "--episodes", "100", "--state-noise", "-0.1"]) == 2
     assert "--state-noise must not be negative; got -0.1" in capsys.readouterr().err
+    assert main(["train", "--dataset", str(tmp_path / "none"), "--output", str(tmp_path / "out"),
+                 "--episodes", "100", "--key-window-weight", "-1"]) == 2
+    assert "--key-window-weight must not be negative; got -1.0" in capsys.readouterr().err
     assert not (tmp_path / "none").exists() and not (tmp_path / "out").exists()
 
 
