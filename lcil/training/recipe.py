@@ -40,7 +40,9 @@ class Recipe:
     log_freq: int = 500
     horizon: int = 16  # the policy's action window (its default), written into the copy
     key_weight: float = 0.0  # the policy's loss on the key action (the copy's lcil.key_action)
-    key_window_weight: float = 0.0  # the policy's extra trajectory weight near the key action (the same columns)
+    # The policy's extra trajectory weight near each key action (the same columns): at 4
+    # the plan's release 7.3 -> 5.2 mm teacher-forced, strict place 0.994 -> see BENCHMARKS.md.
+    key_window_weight: float = 4.0
     state_noise: float | None = None  # the policy's training state noise (normalised std); None: its own default
 
     def __post_init__(self):

@@ -299,6 +299,8 @@ def test_lerobot_train_runs_on_the_copy_and_lcil_train_on_the_first_episodes(tin
     assert config["dataset"]["episodes"] == list(range(8))
     assert config["seed"] == 7 and config["policy"]["action_window"] == "column"
     assert config["policy"]["key_weight"] == Recipe.key_weight and config["policy"]["state_noise_std"] == 0.2
+    assert config["policy"]["key_window_weight"] == Recipe.key_window_weight > 0  # the recipe's, on the keyed copy
+    assert KEY_PHASE in _layout(tiny_dataset.with_name("tiny_train"))
     assert config["dataset"]["root"].endswith("tiny_train")
 
 
