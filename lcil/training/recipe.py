@@ -40,8 +40,9 @@ class Recipe:
     log_freq: int = 500
     horizon: int = 16  # the policy's action window (its default), written into the copy
     key_weight: float = 0.0  # the policy's loss on the key action (the copy's lcil.key_action)
-    # The policy's extra trajectory weight near each key action (the same columns): at 4
-    # the plan's release 7.3 -> 5.2 mm teacher-forced, strict place 0.994 -> see BENCHMARKS.md.
+    # The policy's extra trajectory weight near each key action (the same columns). At 4,
+    # over three seeds: strict task completion 0.992 -> 0.997, strict place 0.994 -> 0.9986,
+    # the plan's release 7.3 -> 5.5 mm from the demonstration's (BENCHMARKS.md).
     key_window_weight: float = 4.0
     state_noise: float | None = None  # the policy's training state noise (normalised std); None: its own default
 

@@ -166,7 +166,8 @@ class LcilConfig(PreTrainedConfig):
     # places that fail are lost on that descent, a few frames of a 46-frame place that
     # the mean over every frame's window weighs like the rest. Needs the training
     # copy's `lcil.key_action` columns as key_weight does; 0 (the thesis's loss) reads
-    # any lcil dataset.
+    # any lcil dataset. `make train` sets 4: over three seeds strict task completion
+    # 0.992 -> 0.997, lost places 16 -> 4 of ~2,800 (BENCHMARKS.md).
     key_window_weight: float = 0.0
     key_window_width: float = 0.1  # phase units; a place's frame is ~0.022 of phase
 
