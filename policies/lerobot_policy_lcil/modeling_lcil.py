@@ -394,27 +394,27 @@ class LcilPolicy(PreTrainedPolicy):
             )
         return (action - self.action_mean) / (self.action_std + NORMALIZER_EPS)
 
-    def _key_action(self, batch: dict[str, Tensor], what: str) -> tuple[Tensor, Tensor]:
-        """The sub-task's key action (normalised, (B, D)) and its phase (B,); ``what``
-        names the option that reads them."""
+    def _key_phase(self, batch: dict[str, Tensor], what: str) -> Tensor:
+        """The phase of each frame's sub-task key action (B,); ``what`` names the option
+        that reads the training copy's key columns."""
         if KEY_ACTION not in batch:
             raise MalformedBatchError(
                 f"{what} > 0 needs '{KEY_ACTION}' and '{KEY_PHASE}' in the batch: train on lcil train's training "
                 f"copy, which writes them, or set {what}=0 (keys: {sorted(batch)})"
             )
-        device = batch[OBS_STATE].device
-        key = _require(batch, KEY_ACTION, (self.state_dim,)).to(device)
-        phase = _require(batch, KEY_PHASE).view(-1).to(device)
-        return self._normalised_action(key, f"{what} > 0"), phase
+        return _require(batch, KEY_PHASE).view(-1).to(batch[OBS_STATE].device)
+
+    def _key_action(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        """The sub-task's key action (normalised, (B, D)) and its phase (B,)."""
+        phase = self._key_phase(batch, "key_weight")
+        key = _require(batch, KEY_ACTION, (self.state_dim,)).to(phase.device)
+        return self._normalised_action(key, "key_weight > 0"), phase
 
     def _key_window(self, batch: dict[str, Tensor], phases: Tensor) -> Tensor:
         """Each window step's trajectory weight (B, K): 1, plus key_window_weight times
         a Gaussian in phase around the sub-task's key action."""
         c = self.config
-        if c.key_window_weight == 0:
-            return torch.ones_like(phases)
-        _, key_phase = self._key_action(batch, "key_window_weight")
-        z = (phases - key_phase[:, None]) / c.key_window_width
+        z = (phases - self._key_phase(batch, "key_window_weight")[:, None]) / c.key_window_width
         return 1.0 + c.key_window_weight * torch.exp(-0.5 * z * z)
 
     def _labels(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
@@ -490,7 +490,9 @@ class LcilPolicy(PreTrainedPolicy):
         err = ((pred - actions) ** 2).mean(dim=-1)
         count = valid_actions.sum().clamp_min(1)
         loss_traj = (err * valid_actions).sum() / count  # logged unweighted, comparable across weightings
-        loss_traj_weighted = (err * valid_actions * self._key_window(batch, phases)).sum() / count
+        loss_traj_weighted = (
+            (err * valid_actions * self._key_window(batch, phases)).sum() / count if c.key_window_weight > 0 else loss_traj
+        )
 
         # Weights should change smoothly: w_t against w_{t+1}.
         has_next = valid_actions[:, 1] if c.horizon > 1 else torch.ones_like(phase)
@@ -498,7 +500,7 @@ class LcilPolicy(PreTrainedPolicy):
 
         loss_key = torch.zeros((), device=device)
         if c.key_weight > 0:
-            key, key_phase = self._key_action(batch, "key_weight")
+            key, key_phase = self._key_action(batch)
             loss_key = F.mse_loss(self.model.primitive(key_phase, w), key)
 
         loss = (
